@@ -1,0 +1,34 @@
+"""orbital_jax: a JAX-vectorised Monte-Carlo evaluator of L. Adouane's orbital obstacle-avoidance method."""
+
+from .simulate import finished, init_state, rollout, step
+from .types import (
+    FLAG_NAMES,
+    PARAM_NAMES,
+    Metrics,
+    Outcome,
+    Params,
+    State,
+    Trajectory,
+    World,
+    make_world,
+    num_steps_for,
+    stack_worlds,
+)
+
+__all__ = [
+    "FLAG_NAMES",
+    "PARAM_NAMES",
+    "Metrics",
+    "Outcome",
+    "Params",
+    "State",
+    "Trajectory",
+    "World",
+    "finished",
+    "init_state",
+    "make_world",
+    "num_steps_for",
+    "rollout",
+    "stack_worlds",
+    "step",
+]

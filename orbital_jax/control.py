@@ -1,0 +1,66 @@
+"""The two elementary controllers (§III-B) and the speed limits.
+
+- attraction to the target: position control of the point P_t = (l1, 0), eqs. 2–4;
+- obstacle avoidance: orientation control along a limit cycle, eqs. 5–11, with θ̇_d exact (forward-mode
+  derivative of the heading field along the robot's motion, not an ODE);
+- saturation of (v, w) that keeps their ratio (SPEC §4).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from .safe import safe_divide, safe_norm, wrap_angle
+
+CLOCKWISE = 1.0
+COUNTER_CLOCKWISE = -1.0
+
+
+def limit_cycle(rel, rc, direction):
+    """Limit-cycle vector field (ẋ_s, ẏ_s) at rel = (x_s, y_s); eq. 5 for direction = +1 (clockwise),
+    eq. 6 for −1 (counter-clockwise). Every trajectory converges to the circle of radius rc."""
+    xs, ys = rel[0], rel[1]
+    s = rc * rc - xs * xs - ys * ys
+    return jnp.stack([direction * ys + xs * s, -direction * xs + ys * s])
+
+
+def desired_heading(rel, rc, direction):
+    """θ_d = atan2(ẏ_s, ẋ_s) (eq. 7, four-quadrant). The field vanishes only at rel = 0 (the obstacle
+    centre), where θ_d is set to 0; the double `where` keeps its derivative finite there too."""
+    f = limit_cycle(rel, rc, direction)
+    nonzero = jnp.dot(f, f) > 0
+    f_safe = jnp.where(nonzero, f, jnp.array([1.0, 0.0], f.dtype))
+    return jnp.where(nonzero, jnp.arctan2(f_safe[1], f_safe[0]), 0.0)
+
+
+def avoidance_law(rel, theta, rc, direction, params):
+    """Eqs. 7–9: v = nominal speed, w = θ̇_d + K_p θ_e. Returns (v, w, θ_e).
+    θ̇_d is dθ_d/dt along ṗ = v (cos θ, sin θ) with R_c held fixed, computed with `jax.jvp`."""
+    velocity = params.speed * jnp.stack([jnp.cos(theta), jnp.sin(theta)])
+    theta_d, theta_d_dot = jax.jvp(lambda r: desired_heading(r, rc, direction), (rel,), (velocity,))
+    theta_e = wrap_angle(theta_d - theta)
+    return params.speed, theta_d_dot + params.k_p * theta_e, theta_e
+
+
+def attraction_law(p, theta, target, params):
+    """Eqs. 2–3: [v, w]ᵀ = −K M⁻¹ e with e = P_t − T and P_t = p + l1 (cos θ, sin θ). Returns (v, w, V1),
+    V1 = ½ |e|² (eq. 4)."""
+    c, s = jnp.cos(theta), jnp.sin(theta)
+    e = p + params.l1 * jnp.stack([c, s]) - target
+    v = -params.k * (c * e[0] + s * e[1])
+    w = -params.k * (-s * e[0] + c * e[1]) / params.l1
+    return v, w, 0.5 * jnp.dot(e, e)
+
+
+def saturate(v, w, params):
+    """Scale (v, w) by one factor so that |v| <= v_max and |w| <= w_max, keeping the direction of (v, w)."""
+    scale = jnp.minimum(
+        1.0,
+        jnp.minimum(
+            safe_divide(params.v_max, jnp.abs(v), fallback=jnp.inf),
+            safe_divide(params.w_max, jnp.abs(w), fallback=jnp.inf),
+        ),
+    )
+    return scale * v, scale * w
+

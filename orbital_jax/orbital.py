@@ -1,0 +1,35 @@
+"""The orbital algorithm (Algorithm 2, fig. 6): the obstacle frame of eq. 12, the attractive and
+repulsive phases that set R_c (Rule 3), and the direction of the limit cycle with its memory (Rule 2)."""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from .control import CLOCKWISE, COUNTER_CLOCKWISE
+
+
+def obstacle_frame(p, centre, target):
+    """Eq. 12: robot coordinates (x_O, y_O) in the frame with origin at the obstacle centre, X_O toward the
+    target and Y_O by the trigonometric convention. x_O ≤ 0: attractive phase; y_O ≥ 0: clockwise."""
+    axis = target - centre
+    alpha = jnp.arctan2(axis[1], axis[0])
+    ca, sa = jnp.cos(alpha), jnp.sin(alpha)
+    rel = p - centre
+    return ca * rel[0] + sa * rel[1], -sa * rel[0] + ca * rel[1]
+
+
+def limit_cycle_direction(y_o, was_avoiding, previous_direction, rule2):
+    """Algorithm 2 lines 8–13: keep the previous direction while avoidance stays active (Rule 2, even if
+    the avoided obstacle changes); otherwise clockwise when y_O ≥ 0, counter-clockwise when y_O < 0."""
+    fresh = jnp.where(y_o >= 0, CLOCKWISE, COUNTER_CLOCKWISE)
+    return jnp.where(rule2 & was_avoiding, previous_direction, fresh)
+
+
+def limit_cycle_radius(x_o, r_infl, same_obstacle, previous_rc, params):
+    """Algorithm 2 lines 1–7. Attractive phase (x_O ≤ 0): R_c = R_I − ξ, with ξ = 0 when Rule 3 is off.
+    Repulsive phase: R_c grows by rc_growth·dt each period while the same obstacle is avoided. A cycle
+    entered in the repulsive phase (fresh activation or a change of obstacle) restarts at the new
+    obstacle's R_I − ξ even when the robot is farther out: our decision, argued in the README."""
+    rc_attract = r_infl - jnp.where(params.rule3, params.xi, 0.0)
+    rc_repulse = jnp.where(same_obstacle, previous_rc + params.rc_growth * params.dt, rc_attract)
+    return jnp.where(x_o <= 0, rc_attract, rc_repulse)

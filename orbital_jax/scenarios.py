@@ -1,0 +1,83 @@
+"""The paper's figure worlds as named constructors.
+
+All coordinates are APPROXIMATIONS: the paper's figures survive only as garbled text (axis ticks and time
+labels), so positions were read off as well as the text allows (axis ranges, label positions) and the
+obstacle radius is the author's 0.8 m. Each docstring says what was read and what was chosen.
+"""
+
+from __future__ import annotations
+
+from .types import Params, World, make_world
+
+_R = 0.8  # obstacle radius of the author's course code
+
+
+def fig3(params: Params = Params()) -> World:
+    """Fig. 3: one world crossed with reactive (a) and orbital (b) activation. Axes x 0–15, y 15–25;
+    the robot starts on the left near y ≈ 20.5 and the target is on the right near y ≈ 22–23, with
+    obstacles along the way (their exact number and places are not legible: three are chosen)."""
+    return make_world([1.0, 20.0], [14.0, 23.0], [[5.0, 20.3, _R], [9.0, 22.0, _R], [11.5, 21.5, _R]],
+                      params=params)
+
+
+def fig7(params: Params = Params()) -> World:
+    """Fig. 7: two overlapping obstacles between the robot and the target (axes x 9–20, y 16–24).
+    Without Rule 2 the robot, switching between them, flips its direction and is caught in the notch
+    between the two; with Rule 2 it keeps its direction and goes round both."""
+    return make_world([9.0, 19.7], [19.0, 20.0], [[14.0, 20.7, _R], [14.0, 19.3, _R]], params=params)
+
+
+def fig8(params: Params = Params()) -> World:
+    """Fig. 8: nine obstacles in a U opening toward the robot (axes x 4–20, y 15–25; labels 1, 2, 4 along
+    the top near y ≈ 23, 3, 5, 6 down the right side, 9, 8, 7 along the bottom near y ≈ 18); the robot
+    starts on the left, the target lies beyond the bottom of the U."""
+    u = [[10.0, 23.0], [12.5, 23.0], [15.0, 23.0], [15.8, 21.7], [16.0, 20.5], [15.8, 19.3],
+         [15.0, 18.0], [12.5, 18.0], [10.0, 18.0]]
+    return make_world([5.0, 20.6], [19.5, 20.5], [[x, y, _R] for x, y in u], params=params)
+
+
+def fig9(params: Params = Params()) -> World:
+    """Fig. 9: one obstacle skirted on the way to the target (axes 0–25 in x and y). Without Rule 3
+    (ξ = 0) the cycle lies on the circle of influence itself and the reactive test D_RO ≤ R_I flips
+    every few periods (oscillations); with ξ > 0 the robot stays inside and leaves once."""
+    return make_world([2.0, 2.0], [22.0, 22.0], [[12.0, 12.5, 1.0]], params=params)
+
+
+# Fig. 11: 25 obstacles in the 16 m square (axes 10–26), start and target at opposite corners. The
+# obstacle places are not legible; this is world 3 of seed 0 of our `paper` family (the first one where
+# both modes reach the target without collision), frozen here to 1 mm.
+_FIG11 = [
+    (25.259, 21.956, 0.725),
+    (16.707, 22.806, 0.580),
+    (22.541, 11.186, 0.656),
+    (19.319, 21.841, 0.656),
+    (24.560, 12.758, 0.704),
+    (20.692, 24.969, 0.705),
+    (13.396, 13.030, 0.649),
+    (21.294, 24.298, 0.337),
+    (13.011, 20.288, 0.554),
+    (24.102, 16.604, 0.364),
+    (18.987, 11.893, 0.309),
+    (18.377, 25.335, 0.308),
+    (13.029, 22.030, 0.763),
+    (24.233, 10.559, 0.351),
+    (18.106, 16.700, 0.599),
+    (18.649, 10.297, 0.332),
+    (20.896, 23.526, 0.763),
+    (13.316, 14.492, 0.575),
+    (24.540, 12.357, 0.644),
+    (13.691, 19.741, 0.507),
+    (19.275, 14.137, 0.783),
+    (12.055, 16.532, 0.485),
+    (19.391, 21.660, 0.653),
+    (16.993, 14.357, 0.409),
+    (21.103, 17.950, 0.773),
+]
+
+
+def fig11(params: Params = Params()) -> World:
+    """Fig. 11: the 25-obstacle world crossed with reactive (a) and orbital (b) activation."""
+    return make_world([11.0, 11.0], [25.0, 25.0], _FIG11, params=params)
+
+
+SCENARIOS = {"fig3": fig3, "fig7": fig7, "fig8": fig8, "fig9": fig9, "fig11": fig11}

@@ -1,0 +1,140 @@
+"""One control period (`step`) and a whole run (`rollout`) for one world; `vmap` them over worlds.
+
+`step` follows docs/method.md line by line: perceptions (§2), Algorithm 1, Rule 1, Algorithm 2 with
+eq. 12 and Rules 2–3, the two control laws, saturation, unicycle Euler integration, running metrics.
+It is branch-free (`jnp.where` only, no `lax.cond`), so one compiled program serves every mode and
+ablation, which are traced flags of `Params`.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+
+import jax
+import jax.numpy as jnp
+
+from . import control, orbital, perception, selection
+from .metrics import initial_metrics, outcome, update_metrics
+from .types import Outcome, Params, State, Trajectory, World
+
+
+def init_state(world: World, params: Params) -> State:
+    """State at t = 0: the start pose, no controller history."""
+    dtype = jnp.result_type(world.start)
+    pose = jnp.concatenate([world.start, world.heading[None]]).astype(dtype)
+    zero = jnp.zeros((), dtype)
+    return State(
+        pose=pose,
+        t=jnp.int32(0),
+        avoiding=jnp.bool_(False),
+        obstacle=jnp.int32(-1),
+        direction=zero,
+        rc=zero,
+        w_prev=zero,
+        metrics=initial_metrics(world, params),
+    )
+
+
+def finished(state: State, params: Params):
+    """A world stops changing once it reached the target, used up t_max, or collided (if stopping)."""
+    n_max = jnp.floor(params.t_max / params.dt + 0.5)
+    m = state.metrics
+    return m.reached | (state.t >= n_max) | (params.stop_on_collision & m.collided)
+
+
+def _period(state: State, world: World, params: Params):
+    """The decisions and the next state of one period (docs/method.md steps 1–12), plus its record."""
+    p, theta = state.pose[:2], state.pose[2]
+
+    d_ro, d_to, d_pro, d_seg, r_infl = perception.perceive(p, world, params)
+    candidates = selection.constrained(d_ro, d_seg, r_infl, world.valid, params.orbital)
+    avoid = jnp.any(candidates)
+    nearness = d_ro - jnp.where(params.rule1_edge, r_infl, 0.0)
+    k = selection.rule1(candidates, nearness, d_pro, d_to).astype(jnp.int32)
+    centre = world.obstacles[k, :2]
+
+    x_o, y_o = orbital.obstacle_frame(p, centre, world.target)
+    direction = orbital.limit_cycle_direction(y_o, state.avoiding, state.direction, params.rule2)
+    same_obstacle = state.avoiding & (state.obstacle == k)
+    rc = orbital.limit_cycle_radius(x_o, r_infl[k], same_obstacle, state.rc, params)
+
+    v_av, w_av, theta_e = control.avoidance_law(p - centre, theta, rc, direction, params)
+    v_at, w_at, v1 = control.attraction_law(p, theta, world.target, params)
+    v, w = control.saturate(jnp.where(avoid, v_av, v_at), jnp.where(avoid, w_av, w_at), params)
+
+    dt = params.dt
+    p_new = p + v * dt * jnp.stack([jnp.cos(theta), jnp.sin(theta)])
+    zero = jnp.zeros_like(rc)
+    new = State(
+        pose=jnp.concatenate([p_new, (theta + w * dt)[None]]),
+        t=state.t + 1,
+        avoiding=avoid,
+        obstacle=jnp.where(avoid, k, -1),
+        direction=jnp.where(avoid, direction, zero),
+        rc=jnp.where(avoid, rc, zero),
+        w_prev=w,
+        metrics=update_metrics(state.metrics, state, p_new, avoid, w, world, params),
+    )
+    record = Trajectory(
+        pose=state.pose,
+        alive=jnp.bool_(True),
+        avoid=avoid,
+        obstacle=new.obstacle,
+        direction=new.direction,
+        rc=new.rc,
+        v1=v1,
+        v2=jnp.where(avoid, 0.5 * theta_e * theta_e, zero),
+        v=v,
+        w=w,
+    )
+    return new, record
+
+
+def _frozen_record(state: State, world: World, params: Params, record: Trajectory) -> Trajectory:
+    """What a finished world records: its frozen pose and no controller."""
+    zero = jnp.zeros_like(record.rc)
+    _, _, v1 = control.attraction_law(state.pose[:2], state.pose[2], world.target, params)
+    return Trajectory(
+        pose=state.pose,
+        alive=jnp.bool_(False),
+        avoid=jnp.bool_(False),
+        obstacle=jnp.int32(-1),
+        direction=zero,
+        rc=zero,
+        v1=v1,
+        v2=zero,
+        v=zero,
+        w=zero,
+    )
+
+
+def _select(keep, old, new):
+    return jax.tree.map(lambda a, b: jnp.where(keep, a, b), old, new)
+
+
+def _step_with_record(state: State, world: World, params: Params):
+    done = finished(state, params)
+    new, record = _period(state, world, params)
+    frozen = _frozen_record(state, world, params, record)
+    return _select(done, state, new), _select(done, frozen, record)
+
+
+def step(state: State, world: World, params: Params) -> State:
+    """One control period of one world (a finished world is returned unchanged)."""
+    done = finished(state, params)
+    new, _ = _period(state, world, params)
+    return _select(done, state, new)
+
+
+@partial(jax.jit, static_argnames=("num_steps", "record"))
+def rollout(world: World, params: Params, num_steps: int, record: bool = False):
+    """Run one world for `num_steps` periods (`lax.scan`). Returns its `Outcome`, and with `record=True`
+    also the per-period `Trajectory`. `vmap` it (or use `survey`) for many worlds."""
+    state = init_state(world, params)
+    if record:
+        final, trajectory = jax.lax.scan(
+            lambda s, _: _step_with_record(s, world, params), state, None, length=num_steps
+        )
+        return outcome(final, world, params), trajectory
+    final = jax.lax.scan(lambda s, _: (step(s, world, params), None), state, None, length=num_steps)[0]
+    return outcome(final, world, params)

@@ -1,0 +1,197 @@
+"""Containers: the world, the parameters, the simulator state and its outputs.
+
+All are frozen dataclasses registered as pytrees, so they pass through `jit`, `vmap` and `lax.scan`.
+Every field of `Params` is a traced leaf, the switches included: orbital and reactive activation, or any
+rule ablation, run in one compiled batch. Only shapes (obstacle slots, number of steps) are static.
+Units are SI throughout: metres, seconds, radians.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from typing import Any, Sequence
+
+import jax
+import numpy as np
+
+Array = Any  # a jax.Array, a numpy array or a Python scalar, depending on where the container is used
+
+
+def _pytree(cls):
+    return jax.tree_util.register_dataclass(dataclasses.dataclass(frozen=True)(cls))
+
+
+@_pytree
+class Params:
+    """Controller and simulation parameters (SPEC §9 gives the author's values; README justifies each).
+
+    Scalars, or arrays of equal leading shape for a sweep (`vmap` over params).
+    """
+
+    robot_radius: Array = 0.8  # R_R [m], the robot's bounding circle (author's course code)
+    margin: Array = 0.5  # safety margin in R_I = R_R + R_O + margin [m] (author)
+    target_radius: Array = 0.2  # R_T [m], default for worlds that give none (author)
+    speed: Array = 0.5  # nominal linear speed of the avoidance law [m/s] (author)
+    v_max: Array = 0.5  # linear speed limit [m/s]; equal to `speed`: both controllers share one top speed
+    w_max: Array = 2.0  # angular speed limit [rad/s]
+    k: Array = 0.1  # K, attraction gain, eq. 3 [1/s] (author)
+    k_p: Array = 15.0  # K_p, heading gain, eq. 9 [1/s] (author)
+    l1: Array = 0.1  # l1, abscissa of the controlled point P_t [m]; must be <= R_T (SPEC §4)
+    xi: Array = 0.3  # ξ, attractive-phase offset R_c = R_I − ξ, Rule 3 [m] (author)
+    rc_growth: Array = 0.3  # repulsive-phase growth of R_c [m/s] (author: 0.03 m per 0.1 s)
+    dt: Array = 0.1  # control period [s] (author)
+    t_max: Array = 200.0  # time limit of a run [s]
+    orbital: Array = True  # Algorithm 1 activation: True orbital (segment test), False reactive (D_RO test)
+    rule2: Array = True  # keep the limit-cycle direction while avoidance stays active (Rule 2)
+    rule3: Array = True  # use the ξ offset in the attractive phase (Rule 3); off means R_c = R_I
+    rule1_edge: Array = True  # Rule 1 ranks by D_RO − R_I (distance to the circle of influence), not D_RO
+    stop_on_collision: Array = False  # end the run at the first collision instead of going on
+
+    def replace(self, **changes) -> "Params":
+        unknown = set(changes) - set(PARAM_NAMES)
+        if unknown:
+            raise ValueError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
+        return dataclasses.replace(self, **changes)
+
+
+PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
+FLAG_NAMES: tuple[str, ...] = ("orbital", "rule2", "rule3", "rule1_edge", "stop_on_collision")
+
+
+def num_steps_for(params: Params) -> int:
+    """Number of control periods in `t_max` (a concrete, static value for `rollout`)."""
+    return int(math.floor(float(np.max(params.t_max)) / float(np.min(params.dt)) + 0.5))
+
+
+@_pytree
+class World:
+    """One world: robot start, target and obstacle slots (N fixed; `valid` masks the padding)."""
+
+    start: Array  # (2,) axle-centre position [m]
+    heading: Array  # () initial θ [rad]
+    target: Array  # (2,) target centre T [m]
+    target_radius: Array  # () R_T [m]
+    obstacles: Array  # (N, 3) rows x, y, R_O [m]
+    valid: Array  # (N,) bool, False for padding slots
+
+    @property
+    def num_slots(self) -> int:
+        return self.obstacles.shape[-2]
+
+
+def make_world(
+    start: Sequence[float],
+    target: Sequence[float],
+    obstacles: Sequence[Sequence[float]] = (),
+    heading: float | None = None,
+    target_radius: float | None = None,
+    num_slots: int | None = None,
+    params: Params = Params(),
+) -> World:
+    """Build a `World` of numpy arrays (float64). `heading` defaults to facing the target,
+    `target_radius` to `params.target_radius`; obstacles are padded to `num_slots` slots."""
+    obstacles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3)
+    # At least one slot: a padded, invalid slot keeps every reduction over obstacles well defined.
+    n = max(len(obstacles), 1) if num_slots is None else num_slots
+    if n < max(len(obstacles), 1):
+        raise ValueError(f"{len(obstacles)} obstacles do not fit in {n} slots")
+    start = np.asarray(start, dtype=np.float64)
+    target = np.asarray(target, dtype=np.float64)
+    if heading is None:
+        heading = math.atan2(target[1] - start[1], target[0] - start[0])
+    if target_radius is None:
+        target_radius = float(params.target_radius)
+    slots = np.zeros((n, 3))
+    slots[: len(obstacles)] = obstacles
+    valid = np.arange(n) < len(obstacles)
+    return World(start, np.float64(heading), target, np.float64(target_radius), slots, valid)
+
+
+def stack_worlds(worlds: Sequence[World], num_slots: int | None = None) -> World:
+    """Stack worlds into one batched `World` (leading axis), padding every one to the same slot count."""
+    n = max(w.num_slots for w in worlds) if num_slots is None else num_slots
+    padded = []
+    for w in worlds:
+        extra = n - w.num_slots
+        if extra < 0:
+            raise ValueError(f"a world with {w.num_slots} obstacle slots does not fit in {n}")
+        padded.append(
+            dataclasses.replace(
+                w,
+                obstacles=np.concatenate([np.asarray(w.obstacles), np.zeros((extra, 3))]),
+                valid=np.concatenate([np.asarray(w.valid), np.zeros(extra, bool)]),
+            )
+        )
+    return jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *padded)
+
+
+@_pytree
+class Metrics:
+    """Running metrics of SPEC §8, reduced inside the scan (counts in control periods)."""
+
+    reached: Array  # bool
+    reach_step: Array  # int32, first period with |p − T| <= R_T, −1 if never
+    collided: Array  # bool
+    collision_step: Array  # int32, first period in collision, −1 if never
+    penetration: Array  # deepest overlap robot/obstacle [m], 0 if none
+    min_clearance: Array  # min over the run of |p − c_i| − R_R − R_O,i [m]
+    path_length: Array  # [m]
+    switches: Array  # int32, changes of active controller between consecutive periods
+    avoid_steps: Array  # int32, periods with the avoidance controller active
+    abs_w: Array  # ∫|w| dt [rad]
+    abs_dw: Array  # Σ|w_k − w_{k−1}| = ∫|ẇ| dt [rad/s]
+
+
+@_pytree
+class State:
+    """Simulator state of one world between two control periods (docs/method.md)."""
+
+    pose: Array  # (3,) x, y, θ (θ not wrapped)
+    t: Array  # int32, periods done
+    avoiding: Array  # bool, avoidance controller active in the previous period
+    obstacle: Array  # int32, obstacle avoided in the previous period, −1 if none
+    direction: Array  # +1 clockwise, −1 counter-clockwise, 0 if none
+    rc: Array  # limit-cycle radius of the previous period [m], 0 if none
+    w_prev: Array  # angular speed applied in the previous period [rad/s]
+    metrics: Metrics
+
+
+@_pytree
+class Trajectory:
+    """Per-period record (record=True): values at the start of each period and its decisions."""
+
+    pose: Array  # (T, 3)
+    alive: Array  # (T,) bool, the period was computed (the world was not finished)
+    avoid: Array  # (T,) bool, obstacle-avoidance controller active
+    obstacle: Array  # (T,) int32, avoided obstacle, −1 if none
+    direction: Array  # (T,) +1 clockwise, −1 counter-clockwise, 0 if none
+    rc: Array  # (T,) limit-cycle radius [m], 0 if none
+    v1: Array  # (T,) V1 = ½ d², eq. 4
+    v2: Array  # (T,) V2 = ½ θ_e², eq. 11 (0 when not avoiding)
+    v: Array  # (T,) applied linear speed [m/s]
+    w: Array  # (T,) applied angular speed [rad/s]
+
+
+@_pytree
+class Outcome:
+    """Per-world results of a run (SPEC §8), derived from the final `State`."""
+
+    reached: Array
+    collided: Array
+    timed_out: Array  # neither reached nor collided
+    success: Array  # reached and never collided
+    time_to_target: Array  # [s], NaN-free: −1 when not reached
+    collision_time: Array  # [s], −1 when no collision
+    penetration: Array
+    path_length: Array
+    min_clearance: Array
+    switches: Array
+    time_avoiding: Array
+    abs_w: Array
+    abs_dw: Array
+    final_distance: Array
+    steps: Array  # periods computed (the world's live steps)
+
+
+OUTCOME_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Outcome))
