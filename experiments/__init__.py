@@ -1,0 +1,1 @@
+"""Command-line front ends over orbital_jax (no simulation logic lives here)."""

@@ -1,0 +1,239 @@
+"""orbital-survey: the paper's Monte-Carlo survey (§VI) and larger ones, from the command line.
+
+With no flags: 1000 worlds of the `paper` family, orbital vs reactive, results in out/survey/.
+Bad input gets one error line and exit status 2, before anything is written; `--compare` exits 1 when
+the run differs from the baseline table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+
+import numpy as np
+
+
+class UsageError(Exception):
+    """A bad flag or input file: reported as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line instead of argparse's usage block
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="orbital-survey", description=__doc__.splitlines()[0])
+    p.add_argument("--worlds", type=int, default=1000, help="number of random worlds (default 1000)")
+    p.add_argument("--obstacles", type=int, default=25, help="obstacles per world (default 25)")
+    p.add_argument("--family", default="paper", help="paper, sparse, dense or u-trap (default paper)")
+    p.add_argument("--seed", type=int, default=0, help="world i is drawn from fold_in(key(seed), i)")
+    p.add_argument("--modes", default="orbital,reactive", help="comma-separated configurations")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="override a Params field")
+    p.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="sweep a Params field; several --sweep flags make a grid")
+    p.add_argument("--chunk", type=int, default=1024, help="worlds per compiled chunk (default 1024)")
+    p.add_argument("--x64", action="store_true", help="run in float64 (default float32)")
+    p.add_argument("--worlds-file", help="JSON world file (SPEC §10) instead of random worlds")
+    p.add_argument("--out", default=os.path.join("out", "survey"), help="output folder (default out/survey)")
+    p.add_argument("--compare", metavar="BASELINE.csv", help="exit 1 if outcomes or times differ from it")
+    p.add_argument("--plots", action="store_true", help="also write the survey plots into --out")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def _key_value(text: str, flag: str) -> tuple[str, str]:
+    if "=" not in text:
+        raise UsageError(f"{flag} {text!r}: expected KEY=VALUE")
+    key, value = text.split("=", 1)
+    return key.strip(), value.strip()
+
+
+def _param_value(key: str, text: str, flag: str):
+    from orbital_jax.worldfile import parse_param_value
+
+    raw = text.lower()
+    value = True if raw == "true" else False if raw == "false" else None
+    if value is None:
+        try:
+            value = float(text)
+        except ValueError:
+            raise UsageError(f"{flag} {key}={text}: not a number") from None
+    return parse_param_value(key, value, where=flag)
+
+
+def _configure(args):
+    """Validate every flag and input; returns what the run needs. Nothing is written here."""
+    from orbital_jax import Params, num_steps_for, worlds
+    from orbital_jax.survey import make_configs, slicer
+    from orbital_jax.worldfile import check_params, load
+
+    if args.worlds < 1:
+        raise UsageError(f"--worlds must be at least 1, got {args.worlds}")
+    if args.obstacles < 1:
+        raise UsageError(f"--obstacles must be at least 1, got {args.obstacles}")
+    if args.chunk < 1:
+        raise UsageError(f"--chunk must be at least 1, got {args.chunk}")
+    if args.family not in worlds.FAMILIES:
+        raise UsageError(f"--family {args.family!r}: choose one of {', '.join(worlds.FAMILIES)}")
+    modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    base = Params()
+    if args.worlds_file:
+        base, batch = load(args.worlds_file, base)
+        num_worlds, world_chunk = batch.start.shape[0], slicer(batch)
+    overrides = dict(_key_value(t, "--param") for t in args.param)
+    base = check_params(base.replace(**{k: _param_value(k, v, "--param") for k, v in overrides.items()}),
+                        where="--param")
+    sweep = {}
+    for text in args.sweep:
+        key, values = _key_value(text, "--sweep")
+        sweep[key] = [_param_value(key, v, "--sweep") for v in values.split(",")]
+    configs = make_configs(base, modes, sweep)
+    if not args.worlds_file:
+        num_worlds = args.worlds
+
+        def world_chunk(indices):
+            return worlds.generate(args.seed, indices, args.family, args.obstacles, base)
+
+    return base, configs, num_worlds, world_chunk, num_steps_for(base)
+
+
+def _config_name(config) -> str:
+    return config.mode + "".join(f" {k}={v:g}" for k, v in config.sweep)
+
+
+def _summary(configs, results, fig11_gain, args, base, wall, num_worlds) -> dict:
+    import jax
+
+    from orbital_jax.stats import paired_gain, summarise
+    from orbital_jax.worldfile import params_to_json
+
+    summary = {"configs": {}, "paired": {}}
+    for c, config in enumerate(configs):
+        summary["configs"][_config_name(config)] = {"mode": config.mode, "sweep": dict(config.sweep),
+                                                    **summarise(results, c)}
+    by_point = {}
+    for c, config in enumerate(configs):
+        by_point.setdefault(config.sweep, {})[config.mode] = c
+    for point, modes in by_point.items():
+        if "orbital" in modes and "reactive" in modes:
+            o, r = modes["orbital"], modes["reactive"]
+            both = results["reached"][o] & results["reached"][r]
+            label = "".join(f"{k}={v:g} " for k, v in point).strip() or "all worlds"
+            summary["paired"][label] = paired_gain(results["time_to_target"][o],
+                                                   results["time_to_target"][r], both, seed=args.seed)
+    summary.update(
+        fig11_gain=fig11_gain,
+        run={
+            "family": None if args.worlds_file else args.family,
+            "worlds_file": args.worlds_file,
+            "worlds": num_worlds,
+            "obstacles": None if args.worlds_file else args.obstacles,
+            "seed": args.seed,
+            "dtype": "float64" if args.x64 else "float32",
+            "chunk": args.chunk,
+            "params": params_to_json(base),
+            "jax_version": jax.__version__,
+            "device": str(jax.devices()[0].device_kind),
+            "backend": jax.default_backend(),
+            "python": platform.python_version(),
+            "wall_time_s": wall,
+        },
+    )
+    return summary
+
+
+def _failures(configs, results, world_chunk, num_worlds, base) -> str:
+    from orbital_jax.stats import failure_type
+    from orbital_jax.worldfile import dumps, world_to_json
+
+    bad = results["collided"] | ~results["reached"]
+    ids = np.flatnonzero(bad.any(axis=0))
+    worlds_out = []
+    for start in range(0, ids.size, 1024):
+        part = ids[start:start + 1024]
+        batch = world_chunk(part)
+        for j, i in enumerate(part):
+            world = type(batch)(*(np.asarray(getattr(batch, f))[j] for f in batch.__dataclass_fields__))
+            meta = {"world": int(i), "failures": {
+                _config_name(cfg): failure_type(results["reached"][c, i], results["collided"][c, i],
+                                                results["switches"][c, i])
+                for c, cfg in enumerate(configs) if bad[c, i]}}
+            worlds_out.append(world_to_json(world, meta))
+    return dumps(base, worlds_out)
+
+
+def _fig11_gain(configs, base, num_steps, chunk, dtype):
+    """Orbital vs reactive on the fig. 11 world (reuses the compiled chunk program: same shapes)."""
+    from orbital_jax import scenarios, stack_worlds
+    from orbital_jax.survey import make_configs, run, slicer
+
+    modes = [c.mode for c in configs if not c.sweep]
+    if not {"orbital", "reactive"} <= set(modes):
+        return None
+    pair = make_configs(base, ["orbital", "reactive"])
+    world = stack_worlds([scenarios.fig11(base)])
+    r = run(slicer(world), 1, pair, num_steps, chunk=1, dtype=dtype, progress=False)
+    if not r["reached"].all():
+        return None
+    return float(1 - r["time_to_target"][0, 0] / r["time_to_target"][1, 0])
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        if args.x64:
+            import jax
+
+            jax.config.update("jax_enable_x64", True)
+        from orbital_jax.worldfile import WorldFileError
+
+        try:
+            base, configs, num_worlds, world_chunk, num_steps = _configure(args)
+            if args.compare and not os.path.isfile(args.compare):
+                raise UsageError(f"--compare {args.compare}: no such file")
+        except (WorldFileError, ValueError) as error:
+            raise UsageError(str(error)) from None
+    except UsageError as error:
+        print(f"orbital-survey: error: {error}", file=sys.stderr)
+        return 2
+
+    from orbital_jax import report
+    from orbital_jax.survey import run
+
+    dtype = np.float64 if args.x64 else np.float32
+    started = time.perf_counter()
+    results = run(world_chunk, num_worlds, configs, num_steps, chunk=args.chunk, dtype=dtype,
+                  progress=not args.no_progress)
+    wall = time.perf_counter() - started
+    fig11 = None if args.worlds_file else _fig11_gain(configs, base, num_steps, 1, dtype)
+    summary = _summary(configs, results, fig11, args, base, wall, num_worlds)
+    header, rows = report.runs_table(configs, results, np.arange(num_worlds))
+    runs_csv = report.csv_text(header, rows)
+    report.write_atomic(os.path.join(args.out, "runs.csv"), runs_csv)
+    report.write_atomic(os.path.join(args.out, "summary.json"), json.dumps(summary, indent=1))
+    report.write_atomic(os.path.join(args.out, "failures.json"),
+                        _failures(configs, results, world_chunk, num_worlds, base))
+    if args.plots:
+        from orbital_jax import plotting
+
+        plotting.survey_plots(args.out)
+    print(report.summary_table(summary))
+    print(f"{num_worlds} worlds × {len(configs)} configs in {wall:.1f} s; outputs in {args.out}/")
+    if args.compare:
+        new = report.read_csv(os.path.join(args.out, "runs.csv"))
+        diffs = report.compare(new, report.read_csv(args.compare))
+        if diffs:
+            print(f"{len(diffs)} difference(s) from {args.compare}:")
+            print("\n".join("  " + d for d in diffs))
+            return 1
+        print(f"no difference from {args.compare}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,137 @@
+"""Survey outputs: the per-run table (runs.csv), atomic file writing, the terminal summary table, and
+the comparison of a run against a baseline table (regression checks)."""
+
+from __future__ import annotations
+
+import csv
+import io
+import os
+import tempfile
+from typing import Sequence
+
+import numpy as np
+
+from .survey import Config
+
+OUTCOME_COLUMNS = ("reached", "collided", "timed_out", "success")
+NUMBER_COLUMNS = ("time_to_target", "collision_time", "path_length", "min_clearance", "switches",
+                  "time_avoiding", "final_distance", "abs_w", "abs_dw", "penetration", "steps")
+# Paper figures (§VI): every run reaches the target; orbital is 6 % faster on average, 8 % on fig. 11.
+PAPER = {"success_rate": 1.0, "mean_gain": 0.06, "fig11_gain": 0.08}
+
+
+def _cell(name: str, value) -> str:
+    if name in OUTCOME_COLUMNS:
+        return str(int(value))
+    if name in ("switches", "steps"):
+        return str(int(value))
+    if name in ("time_to_target", "collision_time") and value < 0:
+        return ""  # the event did not happen
+    return f"{float(value):.6g}"
+
+
+def runs_table(configs: Sequence[Config], results: dict, world_ids: np.ndarray) -> tuple[list[str], list[list[str]]]:
+    """Header and rows of runs.csv: one row per world × configuration."""
+    sweep_keys = [k for k, _ in configs[0].sweep]
+    header = ["world", "mode", *sweep_keys, *OUTCOME_COLUMNS, *NUMBER_COLUMNS]
+    rows = []
+    for c, config in enumerate(configs):
+        for i, world in enumerate(world_ids):
+            row = [str(int(world)), config.mode, *(f"{v:g}" for _, v in config.sweep)]
+            row += [_cell(n, results[n][c, i]) for n in OUTCOME_COLUMNS + NUMBER_COLUMNS]
+            rows.append(row)
+    return header, rows
+
+
+def csv_text(header: list[str], rows: list[list[str]]) -> str:
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(header)
+    writer.writerows(rows)
+    return buffer.getvalue()
+
+
+def write_atomic(path: str, text: str) -> None:
+    """Write `text` to `path` through a temporary file in the same folder and a rename, so that a reader
+    never sees a half-written file."""
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as handle:
+            handle.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def read_csv(path: str) -> list[dict]:
+    with open(path, newline="", encoding="utf-8") as handle:
+        return list(csv.DictReader(handle))
+
+
+def compare(new: list[dict], baseline: list[dict], time_tol: float = 0.5, rel_tol: float = 0.01) -> list[str]:
+    """Readable differences between two runs tables: a changed outcome, or a time to target that moved by
+    more than max(time_tol seconds, rel_tol × baseline). Rows are matched on every non-metric column."""
+    metric = set(OUTCOME_COLUMNS) | set(NUMBER_COLUMNS)
+
+    def key(row):
+        return tuple((k, v) for k, v in row.items() if k not in metric)
+
+    old = {key(r): r for r in baseline}
+    diffs = []
+    seen = set()
+    for row in new:
+        k = key(row)
+        label = ", ".join(f"{a}={b}" for a, b in k)
+        if k not in old:
+            diffs.append(f"{label}: not in the baseline")
+            continue
+        seen.add(k)
+        ref = old[k]
+        for name in OUTCOME_COLUMNS:
+            if row[name] != ref[name]:
+                diffs.append(f"{label}: {name} {ref[name]} -> {row[name]}")
+        a, b = ref["time_to_target"], row["time_to_target"]
+        if a and b and abs(float(a) - float(b)) > max(time_tol, rel_tol * float(a)):
+            diffs.append(f"{label}: time_to_target {a} -> {b}")
+    diffs += [f"{', '.join(f'{a}={b}' for a, b in k)}: missing from this run" for k in old if k not in seen]
+    return diffs
+
+
+def _pct(x) -> str:
+    return "—" if x is None else f"{100 * x:.1f} %"
+
+
+def _sec(x) -> str:
+    return "—" if x is None else f"{x:.1f}"
+
+
+def summary_table(summary: dict) -> str:
+    """The terminal table: one line per configuration, then the paired comparison beside the paper."""
+    lines = [f"{'config':<28} {'worlds':>6} {'success':>8} {'reach':>8} {'collide':>8} {'timeout':>8} "
+             f"{'T mean':>7} {'T med':>7} {'T p95':>7} {'path':>6} {'min clr':>7}"]
+    for name, s in summary["configs"].items():
+        lines.append(
+            f"{name:<28} {s['worlds']:>6} {_pct(s['success_rate']):>8} {_pct(s['reach_rate']):>8} "
+            f"{_pct(s['collision_rate']):>8} {_pct(s['timeout_rate']):>8} {_sec(s['time_to_target_mean']):>7} "
+            f"{_sec(s['time_to_target_median']):>7} {_sec(s['time_to_target_p95']):>7} "
+            f"{s['path_length_mean']:>6.1f} {s['min_clearance']:>7.2f}"
+        )
+        f = s["failures"]
+        if sum(f.values()):
+            lines.append(f"{'':<28} failures: {f['collision']} collision, {f['oscillation']} oscillation, "
+                         f"{f['trapped']} trapped")
+    lines.append(f"paper (§VI): success {_pct(PAPER['success_rate'])} in every run")
+    for name, p in summary.get("paired", {}).items():
+        ci = p["ci95"]
+        ours = "—" if p["mean_gain"] is None else (
+            f"{_pct(p['mean_gain'])} [95 % CI {_pct(ci[0])}, {_pct(ci[1])}] on {p['worlds_both_reached']} "
+            f"worlds, orbital faster in {_pct(p['orbital_faster'])}")
+        lines.append(f"time gain orbital vs reactive ({name}): ours {ours}; paper {_pct(PAPER['mean_gain'])}")
+    if summary.get("fig11_gain") is not None:
+        lines.append(f"time gain on the fig. 11 world: ours {_pct(summary['fig11_gain'])}; "
+                     f"paper {_pct(PAPER['fig11_gain'])}")
+    return "\n".join(lines)

@@ -1,0 +1,157 @@
+"""World files (SPEC §10): JSON `{"params": {...}, "worlds": [world, ...]}`, read with full validation
+and written for replay.
+
+A world: `{"start": [x, y], "heading": θ, "target": [x, y], "target_radius": r, "obstacles": [[x, y, r], ...]}`
+(`heading` and `target_radius` optional). A world may carry a `"meta"` object (ignored on reading: the
+survey writes there why a world failed). Every problem is reported as one `WorldFileError` naming the
+world index and the field.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from typing import Any
+
+import numpy as np
+
+from .types import FLAG_NAMES, PARAM_NAMES, Params, World, make_world, stack_worlds
+
+WORLD_FIELDS = {"start", "heading", "target", "target_radius", "obstacles", "meta"}
+POSITIVE_PARAMS = {"dt", "t_max", "speed", "v_max", "w_max", "k", "k_p", "l1", "target_radius"}
+NON_NEGATIVE_PARAMS = {"robot_radius", "margin", "xi", "rc_growth"}
+
+
+class WorldFileError(ValueError):
+    """A malformed or inconsistent world file; the message names the world and the field."""
+
+
+def _number(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise WorldFileError(f"{where}: expected a number, got {json.dumps(value)}")
+    if not math.isfinite(value):
+        raise WorldFileError(f"{where}: must be finite, got {value}")
+    return float(value)
+
+
+def _point(value: Any, where: str) -> list[float]:
+    if not isinstance(value, list) or len(value) != 2:
+        raise WorldFileError(f"{where}: expected [x, y], got {json.dumps(value)}")
+    return [_number(v, f"{where}[{i}]") for i, v in enumerate(value)]
+
+
+def parse_param_value(name: str, value: Any, where: str = "params") -> float | bool:
+    """A validated value for Params field `name` (flags accept true/false or 0/1)."""
+    if name not in PARAM_NAMES:
+        raise WorldFileError(f"{where}: unknown parameter {name!r} (known: {', '.join(PARAM_NAMES)})")
+    if name in FLAG_NAMES:
+        if value in (True, False, 0, 1):
+            return bool(value)
+        raise WorldFileError(f"{where}.{name}: expected true/false or 0/1, got {json.dumps(value)}")
+    number = _number(value, f"{where}.{name}")
+    if name in POSITIVE_PARAMS and number <= 0:
+        raise WorldFileError(f"{where}.{name}: must be > 0, got {number}")
+    if name in NON_NEGATIVE_PARAMS and number < 0:
+        raise WorldFileError(f"{where}.{name}: must be >= 0, got {number}")
+    return number
+
+
+def check_params(params: Params, where: str = "params") -> Params:
+    """Consistency checks that involve several fields (SPEC §4: l1 ≤ R_T; Rule 3: ξ < margin)."""
+    if float(params.l1) > float(params.target_radius):
+        raise WorldFileError(f"{where}: l1 = {params.l1} must be <= target_radius = {params.target_radius}")
+    if float(params.dt) > float(params.t_max):
+        raise WorldFileError(f"{where}: dt = {params.dt} must be <= t_max = {params.t_max}")
+    return params
+
+
+def _world(raw: Any, i: int, params: Params) -> World:
+    where = f"world {i}"
+    if not isinstance(raw, dict):
+        raise WorldFileError(f"{where}: expected an object, got {json.dumps(raw)[:40]}")
+    unknown = set(raw) - WORLD_FIELDS
+    if unknown:
+        raise WorldFileError(f"{where}: unknown field {sorted(unknown)[0]!r}")
+    for field in ("start", "target", "obstacles"):
+        if field not in raw:
+            raise WorldFileError(f"{where}: missing field {field!r}")
+    start = _point(raw["start"], f"{where}: field 'start'")
+    target = _point(raw["target"], f"{where}: field 'target'")
+    heading = None if raw.get("heading") is None else _number(raw["heading"], f"{where}: field 'heading'")
+    target_radius = raw.get("target_radius")
+    if target_radius is not None:
+        target_radius = _number(target_radius, f"{where}: field 'target_radius'")
+        if target_radius <= 0:
+            raise WorldFileError(f"{where}: field 'target_radius' must be > 0, got {target_radius}")
+    if not isinstance(raw["obstacles"], list):
+        raise WorldFileError(f"{where}: field 'obstacles' must be a list of [x, y, r]")
+    obstacles = []
+    for j, row in enumerate(raw["obstacles"]):
+        at = f"{where}: field 'obstacles[{j}]'"
+        if not isinstance(row, list) or len(row) != 3:
+            raise WorldFileError(f"{at}: expected [x, y, r], got {json.dumps(row)}")
+        x, y, r = (_number(v, at) for v in row)
+        if r <= 0:
+            raise WorldFileError(f"{at}: radius must be > 0, got {r}")
+        reach = float(params.robot_radius) + r
+        if math.dist(start, (x, y)) < reach:
+            raise WorldFileError(f"{at}: the start {start} is inside this obstacle (robot radius included)")
+        if math.dist(target, (x, y)) < reach:
+            raise WorldFileError(f"{at}: the target {target} is inside this obstacle (robot radius included)")
+        obstacles.append([x, y, r])
+    return make_world(start, target, obstacles, heading, target_radius, params=params)
+
+
+def loads(text: str, base: Params = Params(), source: str = "world file") -> tuple[Params, list[World]]:
+    """Parse and validate a world file's text; its `params` override `base`."""
+    try:
+        raw = json.loads(text)
+    except json.JSONDecodeError as error:
+        raise WorldFileError(f"{source}: not valid JSON ({error.msg} at line {error.lineno})") from None
+    if not isinstance(raw, dict) or "worlds" not in raw:
+        raise WorldFileError(f"{source}: expected an object with a 'worlds' list")
+    unknown = set(raw) - {"params", "worlds"}
+    if unknown:
+        raise WorldFileError(f"{source}: unknown top-level field {sorted(unknown)[0]!r}")
+    overrides = raw.get("params", {}) or {}
+    if not isinstance(overrides, dict):
+        raise WorldFileError(f"{source}: 'params' must be an object")
+    params = check_params(base.replace(**{k: parse_param_value(k, v) for k, v in overrides.items()}))
+    if not isinstance(raw["worlds"], list) or not raw["worlds"]:
+        raise WorldFileError(f"{source}: 'worlds' must be a non-empty list")
+    return params, [_world(w, i, params) for i, w in enumerate(raw["worlds"])]
+
+
+def load(path: str, base: Params = Params()) -> tuple[Params, World]:
+    """Read a world file into its Params and one batched World (padded to the largest obstacle count)."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            text = handle.read()
+    except OSError as error:
+        raise WorldFileError(f"{path}: cannot read ({error.strerror})") from None
+    params, worlds = loads(text, base, source=path)
+    return params, stack_worlds(worlds)
+
+
+def world_to_json(world: World, meta: dict | None = None) -> dict:
+    """One world (unbatched, numpy leaves) in the file format, valid obstacles only."""
+    obstacles = np.asarray(world.obstacles)[np.asarray(world.valid)]
+    out = {
+        "start": [float(v) for v in np.asarray(world.start)],
+        "heading": float(world.heading),
+        "target": [float(v) for v in np.asarray(world.target)],
+        "target_radius": float(world.target_radius),
+        "obstacles": [[float(v) for v in row] for row in obstacles],
+    }
+    if meta:
+        out["meta"] = meta
+    return out
+
+
+def params_to_json(params: Params) -> dict:
+    """Params as a JSON object (flags as booleans)."""
+    return {n: (bool if n in FLAG_NAMES else float)(getattr(params, n)) for n in PARAM_NAMES}
+
+
+def dumps(params: Params, worlds: list[dict]) -> str:
+    return json.dumps({"params": params_to_json(params), "worlds": worlds}, indent=1)
