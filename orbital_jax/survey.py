@@ -120,6 +120,7 @@ def run(
     if chunk < 1:
         raise ValueError(f"--chunk must be at least 1, got {chunk}")
     params = jax.tree.map(jnp.asarray, stack_params(configs, dtype))
+
     results = {name: [] for name in OUTCOME_NAMES}
     bar = tqdm(total=num_worlds, unit="world", disable=not progress, desc="survey")
     for first in range(0, num_worlds, chunk):

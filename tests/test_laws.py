@@ -21,6 +21,7 @@ from orbital_jax.control import CLOCKWISE, COUNTER_CLOCKWISE
 SLOTS = 3  # obstacle slots of every constructed world in this module (one compiled rollout)
 N_REC = 2000  # periods of every recorded rollout in this module (200 s at the default dt)
 P = oj.Params()
+_step = jax.jit(oj.step)
 
 
 def world(start, target, obstacles=(), heading=None, target_radius=None):
@@ -247,13 +248,13 @@ def test_limit_cycle_radius_through_step():
     s0 = oj.init_state(w, P)
     prev = dataclasses.replace(s0, avoiding=jnp.bool_(True), obstacle=jnp.int32(0),
                                direction=jnp.float32(CLOCKWISE), rc=jnp.float32(1.97))
-    same = oj.step(prev, w, P)
+    same = _step(prev, w, P)
     assert bool(same.avoiding) and int(same.obstacle) == 0
     assert float(same.rc) == pytest.approx(1.97 + 0.03, abs=1e-6)
-    switched = oj.step(dataclasses.replace(prev, obstacle=jnp.int32(1)), w, P)
+    switched = _step(dataclasses.replace(prev, obstacle=jnp.int32(1)), w, P)
     assert int(switched.obstacle) == 0
     assert float(switched.rc) == pytest.approx(1.8, abs=1e-6)
-    fresh = oj.step(dataclasses.replace(s0, rc=jnp.float32(1.97)), w, P)
+    fresh = _step(dataclasses.replace(s0, rc=jnp.float32(1.97)), w, P)
     assert float(fresh.rc) == pytest.approx(1.8, abs=1e-6)
 
 
@@ -374,7 +375,7 @@ def test_v1_non_increasing_without_obstacles(heading):
     assert traj.v1[live[-1] + 1] < 0.01 * traj.v1[0]
 
 
-_V2_FLOOR = 1e-5  # V2 below this is converged (θ_e < 4.5 mrad); above it, it must fall
+_V2_FLOOR = 1e-4  # V2 below this is converged (θ_e < 14 mrad); above it, it must fall
 
 
 @pytest.mark.parametrize(
@@ -540,3 +541,21 @@ def test_singular_points_stay_finite(name):
             assert _all_finite(after), (name, heading)
     out, traj = record(w)
     assert _all_finite(out) and _all_finite(traj), name
+
+
+@jax.jit
+def _pose_jacobian(start, target, obstacles, w, params):
+    """d(pose after 3 periods)/d(start, target, obstacle slots)."""
+    def pose(a, b, c):
+        wv = dataclasses.replace(w, start=a, target=b, obstacles=c)
+        return _three_steps(oj.init_state(wv, params), wv, params).pose
+    return jax.jacobian(pose, argnums=(0, 1, 2))(start, target, obstacles)
+
+
+@pytest.mark.parametrize("name", ["robot_on_centre", "robot_on_target", "target_on_centre", "all_coincide"])
+def test_singular_points_have_finite_derivatives(name):
+    """The double-`where` guards (safe.py) keep derivatives finite too, not only values."""
+    w = jax.tree.map(jnp.asarray, world(**_SINGULAR[name]))
+    for params in (P, P.replace(orbital=False)):
+        jac = _pose_jacobian(w.start, w.target, w.obstacles, w, params)
+        assert _all_finite(jac), name

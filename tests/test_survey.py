@@ -1,0 +1,180 @@
+"""The survey: determinism, chunk-size independence, world-file round trip, bad input, compile once."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import numpy as np
+import pytest
+
+from experiments import survey as cli
+from orbital_jax import Params, num_steps_for, report, survey, worlds
+from orbital_jax.worldfile import dumps, world_to_json
+
+# Small, fast runs: 100 s horizon, shared shapes so the compiled chunk program is reused across tests.
+FAST = ["--param", "t_max=100", "--no-progress", "--chunk", "16"]
+
+
+def _run(tmp_path, name, *flags):
+    out = tmp_path / name
+    status = cli.main(["--out", str(out), *FAST, *flags])
+    return status, out
+
+
+def test_same_seed_gives_byte_identical_runs_csv(tmp_path):
+    s1, a = _run(tmp_path, "a", "--worlds", "24", "--seed", "5")
+    s2, b = _run(tmp_path, "b", "--worlds", "24", "--seed", "5")
+    s3, c = _run(tmp_path, "c", "--worlds", "24", "--seed", "6")
+    assert s1 == s2 == s3 == 0
+    assert (a / "runs.csv").read_bytes() == (b / "runs.csv").read_bytes()
+    assert (a / "runs.csv").read_bytes() != (c / "runs.csv").read_bytes()
+    summary = json.loads((a / "summary.json").read_text())
+    assert summary["run"]["seed"] == 5 and summary["configs"]["orbital"]["worlds"] == 24
+    assert set(summary["paired"]["all worlds"]) >= {"mean_gain", "ci95", "orbital_faster"}
+
+
+def test_chunk_size_does_not_change_per_world_results():
+    """Every field is identical, but the running minimum clearance, which XLA's code generation for
+    different batch shapes can move in its last bit (seen in float32 and float64 alike)."""
+    base = Params(t_max=100.0)
+    configs = survey.make_configs(base, ["orbital", "reactive"])
+    make = lambda idx: worlds.generate(3, idx, "paper", 25, base)  # noqa: E731
+    small = survey.run(make, 30, configs, num_steps_for(base), chunk=7, progress=False)
+    large = survey.run(make, 30, configs, num_steps_for(base), chunk=64, progress=False)
+    for name in small:
+        if name == "min_clearance":
+            np.testing.assert_allclose(small[name], large[name], rtol=0, atol=1e-6, err_msg=name)
+        else:
+            np.testing.assert_array_equal(small[name], large[name], err_msg=name)
+
+
+def test_survey_compiles_once_for_repeated_calls_with_the_same_shapes():
+    base = Params(t_max=50.0)
+    configs = survey.make_configs(base, ["orbital", "reactive"])
+    make = lambda idx: worlds.generate(0, idx, "sparse", 25, base)  # noqa: E731
+    survey.run(make, 10, configs, num_steps_for(base), chunk=5, progress=False)
+    before = survey.TRACE_COUNT["chunk"]
+    other = survey.make_configs(base.replace(margin=0.8, xi=0.2), ["orbital-no-rule2", "reactive"])
+    for seed_configs in (configs, other):  # new param values and modes: traced leaves, no retrace
+        survey.run(make, 10, seed_configs, num_steps_for(base), chunk=5, progress=False)
+    assert survey.TRACE_COUNT["chunk"] == before
+
+
+def test_sparse_worlds_are_always_passed_without_collision():
+    base = Params()
+    configs = survey.make_configs(base, ["orbital", "reactive"])
+    make = lambda idx: worlds.generate(11, idx, "sparse", 25, base)  # noqa: E731
+    r = survey.run(make, 64, configs, num_steps_for(base), chunk=64, progress=False)
+    assert r["reached"].all() and not r["collided"].any()
+    assert (r["min_clearance"] > 0).all()
+
+
+def test_sweep_gives_one_summary_row_per_grid_point(tmp_path):
+    status, out = _run(tmp_path, "sweep", "--worlds", "8", "--sweep", "margin=0.4,0.6", "--sweep", "xi=0.1,0.2")
+    assert status == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["configs"]) == 2 * 2 * 2 and len(summary["paired"]) == 4
+    rows = report.read_csv(str(out / "runs.csv"))
+    assert len(rows) == 8 * 8 and {r["margin"] for r in rows} == {"0.4", "0.6"}
+
+
+def test_failures_round_trip_through_worlds_file(tmp_path):
+    status, out = _run(tmp_path, "dense", "--worlds", "32", "--family", "dense")
+    assert status == 0
+    failed = json.loads((out / "failures.json").read_text())
+    assert failed["worlds"], "dense worlds should give some failures to replay"
+    first = {(r["world"], r["mode"]): r for r in report.read_csv(str(out / "runs.csv"))}
+    status, replay = _run(tmp_path, "replay", "--worlds-file", str(out / "failures.json"))
+    assert status == 0
+    for j, row in enumerate(report.read_csv(str(replay / "runs.csv"))):
+        world = failed["worlds"][int(row["world"])]["meta"]["world"]
+        old = first[(str(world), row["mode"])]
+        for name in report.OUTCOME_COLUMNS + ("time_to_target", "switches", "steps"):
+            assert row[name] == old[name], (world, row["mode"], name)
+
+
+def test_compare_reports_changes_with_exit_status_1(tmp_path, capsys):
+    status, out = _run(tmp_path, "base", "--worlds", "8")
+    rows = report.read_csv(str(out / "runs.csv"))
+    rows[3]["reached"] = "0" if rows[3]["reached"] == "1" else "1"
+    header = list(rows[0])
+    baseline = tmp_path / "baseline.csv"
+    baseline.write_text(report.csv_text(header, [[r[h] for h in header] for r in rows]))
+    capsys.readouterr()
+    status, _ = _run(tmp_path, "again", "--worlds", "8", "--compare", str(baseline))
+    text = capsys.readouterr().out
+    assert status == 1
+    assert f"world={rows[3]['world']}, mode={rows[3]['mode']}: reached" in text
+    status, _ = _run(tmp_path, "same", "--worlds", "8", "--compare", str(out / "runs.csv"))
+    assert status == 0
+
+
+def _world_file(tmp_path, world=None, params=None, raw=None):
+    good = {"start": [11, 11], "target": [25, 25], "obstacles": [[18, 18, 0.8]]}
+    body = raw if raw is not None else json.dumps({"params": params or {}, "worlds": [good, world or good]})
+    path = tmp_path / "w.json"
+    path.write_text(body)
+    return str(path)
+
+
+BAD_WORLDS = {
+    "missing field": ({"start": [11, 11], "obstacles": []}, "world 1: missing field 'target'"),
+    "NaN": ({"start": [11, float("nan")], "target": [25, 25], "obstacles": []}, "world 1: field 'start'"),
+    "negative radius": ({"start": [11, 11], "target": [25, 25], "obstacles": [[18, 18, -0.5]]},
+                        "world 1: field 'obstacles[0]': radius must be > 0"),
+    "start inside": ({"start": [18, 18.5], "target": [25, 25], "obstacles": [[18, 18, 0.8]]},
+                     "world 1: field 'obstacles[0]': the start"),
+    "target inside": ({"start": [11, 11], "target": [18.2, 18], "obstacles": [[18, 18, 0.8]]},
+                      "world 1: field 'obstacles[0]': the target"),
+    "bad point": ({"start": [11], "target": [25, 25], "obstacles": []}, "world 1: field 'start'"),
+}
+
+
+def _rejected(tmp_path, capsys, argv, expect):
+    out = tmp_path / "out"
+    capsys.readouterr()
+    status = cli.main(["--out", str(out), "--no-progress", *argv])
+    err = capsys.readouterr().err.strip()
+    assert status == 2
+    assert len(err.splitlines()) == 1 and expect in err, err
+    assert not out.exists(), "nothing may be written on bad input"
+
+
+@pytest.mark.parametrize("case", sorted(BAD_WORLDS))
+def test_bad_world_file_is_rejected_with_one_line(tmp_path, capsys, case):
+    world, expect = BAD_WORLDS[case]
+    raw = json.dumps({"worlds": [{"start": [11, 11], "target": [25, 25], "obstacles": []}, world]})
+    _rejected(tmp_path, capsys, ["--worlds-file", _world_file(tmp_path, raw=raw)], expect)
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["--worlds", "0"], "--worlds must be at least 1"),
+    (["--chunk", "0"], "--chunk must be at least 1"),
+    (["--family", "maze"], "--family 'maze'"),
+    (["--modes", "orbital,fast"], "unknown mode 'fast'"),
+    (["--param", "gain=3"], "unknown parameter 'gain'"),
+    (["--param", "dt=-1"], "dt: must be > 0"),
+    (["--param", "l1=0.5"], "l1 = 0.5 must be <= target_radius"),
+    (["--sweep", "margin=0.2,abc"], "not a number"),
+    (["--worlds", "ten"], "invalid int value"),
+    (["--worlds-file", "/nonexistent.json"], "cannot read"),
+    (["--compare", "/nonexistent.csv"], "no such file"),
+])
+def test_bad_flags_are_rejected_with_one_line(tmp_path, capsys, argv, expect):
+    _rejected(tmp_path, capsys, argv, expect)
+
+
+def test_bad_world_file_params_are_rejected(tmp_path, capsys):
+    _rejected(tmp_path, capsys, ["--worlds-file", _world_file(tmp_path, params={"speeed": 1})],
+              "unknown parameter 'speeed'")
+    _rejected(tmp_path, capsys, ["--worlds-file", _world_file(tmp_path, raw="{not json")], "not valid JSON")
+
+
+def test_world_file_writer_output_is_accepted(tmp_path):
+    batch = worlds.generate(1, np.arange(2), "u-trap")
+    one = type(batch)(*(np.asarray(getattr(batch, f))[0] for f in batch.__dataclass_fields__))
+    path = tmp_path / "one.json"
+    path.write_text(dumps(Params(), [world_to_json(one, {"note": "x"})]))
+    status = cli.main(["--worlds-file", str(path), "--out", str(tmp_path / "o"), *FAST])
+    assert status == 0 and os.path.exists(tmp_path / "o" / "failures.json")
