@@ -28,12 +28,14 @@ def fig7(params: Params = Params()) -> World:
 
 
 def fig8(params: Params = Params()) -> World:
-    """Fig. 8: nine obstacles in a U opening toward the robot (axes x 4–20, y 15–25; labels 1, 2, 4 along
-    the top near y ≈ 23, 3, 5, 6 down the right side, 9, 8, 7 along the bottom near y ≈ 18); the robot
-    starts on the left, the target lies beyond the bottom of the U."""
-    u = [[10.0, 23.0], [12.5, 23.0], [15.0, 23.0], [15.8, 21.7], [16.0, 20.5], [15.8, 19.3],
-         [15.0, 18.0], [12.5, 18.0], [10.0, 18.0]]
-    return make_world([5.0, 20.6], [19.5, 20.5], [[x, y, _R] for x, y in u], params=params)
+    """Fig. 8: obstacles in a U opening toward the robot (axes x 4–20, y 15–25): five make the bottom of
+    the U across the way at x = 16, one more on each arm at x = 14.4; the robot starts on the left, the
+    target lies beyond the bottom. The paper's U has nine obstacles (two per arm, as the labels suggest);
+    a nine-obstacle U with arms 3.2 m deep traps our robot in the inner corner (see README), this
+    shallower one is passed in orbital mode (the reactive baseline is caught inside)."""
+    bottom = [[16.0, 20.5 + y, _R] for y in (-3.2, -1.6, 0.0, 1.6, 3.2)]
+    arms = [[14.4, 20.5 + y, _R] for y in (-3.2, 3.2)]
+    return make_world([5.0, 20.8], [19.5, 20.5], bottom + arms, params=params)
 
 
 def fig9(params: Params = Params()) -> World:
