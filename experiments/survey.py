@@ -36,7 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="override a Params field")
     p.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
                    help="sweep a Params field; several --sweep flags make a grid")
-    p.add_argument("--chunk", type=int, default=1024, help="worlds per compiled chunk (default 1024)")
+    p.add_argument("--chunk", type=int, default=4096, help="worlds per compiled chunk (default 4096)")
+    p.add_argument("--slots", type=int, default=512, help="jobs (world × config) run side by side (default 512)")
     p.add_argument("--x64", action="store_true", help="run in float64 (default float32)")
     p.add_argument("--worlds-file", help="JSON world file (SPEC §10) instead of random worlds")
     p.add_argument("--out", default=os.path.join("out", "survey"), help="output folder (default out/survey)")
@@ -78,6 +79,10 @@ def _configure(args):
         raise UsageError(f"--obstacles must be at least 1, got {args.obstacles}")
     if args.chunk < 1:
         raise UsageError(f"--chunk must be at least 1, got {args.chunk}")
+    if args.slots < 1:
+        raise UsageError(f"--slots must be at least 1, got {args.slots}")
+    if not 0 <= args.seed < 2**32:
+        raise UsageError(f"--seed must be in [0, 2**32), got {args.seed}")
     if args.family not in worlds.FAMILIES:
         raise UsageError(f"--family {args.family!r}: choose one of {', '.join(worlds.FAMILIES)}")
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
@@ -206,12 +211,14 @@ def main(argv=None) -> int:
     from orbital_jax.survey import run
 
     dtype = np.float64 if args.x64 else np.float32
+    load = {}
     started = time.perf_counter()
     results = run(world_chunk, num_worlds, configs, num_steps, chunk=args.chunk, dtype=dtype,
-                  progress=not args.no_progress)
+                  progress=not args.no_progress, slots=args.slots, stats=load)
     wall = time.perf_counter() - started
     fig11 = None if args.worlds_file else _fig11_gain(configs, base, num_steps, 1, dtype)
     summary = _summary(configs, results, fig11, args, base, wall, num_worlds)
+    summary["run"]["live_fraction"] = load["live_steps"] / max(load["slot_steps"], 1)
     header, rows = report.runs_table(configs, results, np.arange(num_worlds))
     runs_csv = report.csv_text(header, rows)
     report.write_atomic(os.path.join(args.out, "runs.csv"), runs_csv)

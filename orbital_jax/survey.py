@@ -2,10 +2,10 @@
 compiled program per chunk shape.
 
 Configurations are a `Params` pytree with a leading axis (every leaf traced), worlds a `World` batch.
-The kernel is `vmap(configs) ∘ vmap(worlds)` of `step` inside one `lax.while_loop` that stops as soon as
-every world of the chunk is finished (or `num_steps` is reached): a finished world is frozen by `step`
-itself, so results do not depend on the chunk size or on when the loop stops. Metrics are reduced in the
-state; no trajectory is kept. Worlds run in fixed-size chunks (the last one padded, its padding dropped).
+Each chunk is a queue of (config, world) jobs served by a fixed number of slots inside one
+`lax.while_loop`: a finished job hands in its outcome and its slot takes the next job, so the batch stays
+full of live worlds. Metrics are reduced in the state; no trajectory is kept. Worlds run in fixed-size
+chunks (the last one padded, its padding dropped), so one compiled program serves a whole run.
 """
 
 from __future__ import annotations
@@ -73,27 +73,56 @@ def stack_params(configs: Sequence[Config], dtype) -> Params:
     return Params(**columns)
 
 
-@partial(jax.jit, static_argnames=("num_steps",))
-def evaluate_chunk(worlds: World, params: Params, num_steps: int) -> Outcome:
-    """Outcomes (configs, worlds) of one chunk: all configs × all worlds stepped together until every one
-    is finished or `num_steps` periods have run."""
-    TRACE_COUNT["chunk"] += 1
-    over_worlds = lambda f, *ax: jax.vmap(f, in_axes=ax)  # noqa: E731
-    init = jax.vmap(over_worlds(init_state, 0, None), in_axes=(None, 0))
-    advance = jax.vmap(over_worlds(step, 0, 0, None), in_axes=(0, None, 0))
-    done = jax.vmap(over_worlds(finished, 0, None), in_axes=(0, 0))
+def _gather(tree, index):
+    return jax.tree.map(lambda a: a[index], tree)
 
-    def cond(carry):
-        t, states = carry
-        return (t < num_steps) & ~jnp.all(done(states, params))
+
+@partial(jax.jit, static_argnames=("num_steps", "slots"))
+def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slots: int):
+    """Outcomes (configs, worlds) of one chunk whose first `num_valid` worlds are real (the rest is
+    padding and is not run), and the number of loop iterations.
+
+    The chunk is a queue of jobs, every config × every world. `slots` jobs run side by side (one `vmap`
+    of `step`); a slot whose world is finished hands its outcome in and takes the next job at once, so the
+    batch stays full of live worlds until the queue runs dry. A job's result does not depend on its slot
+    or on when it starts: each starts from `init_state` and `step` freezes it once finished.
+    """
+    TRACE_COUNT["chunk"] += 1
+    num_configs, num_worlds = params.dt.shape[0], worlds.start.shape[0]
+    jobs = num_configs * num_worlds
+    live_jobs = num_configs * num_valid
+
+    def inputs(job):  # world-major job order: the configs of one world are neighbours
+        job = jnp.maximum(job, 0)
+        return _gather(worlds, job // num_configs), _gather(params, job % num_configs)
+
+    init, advance = jax.vmap(init_state), jax.vmap(step)
+    done, report = jax.vmap(finished), jax.vmap(outcome)
+    job = jnp.where(jnp.arange(slots) < live_jobs, jnp.arange(slots), -1)
+    states = init(*inputs(job))
+    blank = jax.tree.map(lambda x: jnp.zeros((jobs,) + x.shape[1:], x.dtype), report(states, *inputs(job)))
 
     def body(carry):
-        t, states = carry
-        return t + 1, advance(states, worlds, params)
+        states, job, next_job, results, iterations = carry
+        world, p = inputs(job)
+        states = advance(states, world, p)
+        handing_in = (job >= 0) & (done(states, p) | (states.t >= num_steps))
+        slot_of = jnp.where(handing_in, job, jobs)  # out of range: dropped
+        results = jax.tree.map(lambda r, o: r.at[slot_of].set(o, mode="drop"), results,
+                               report(states, world, p))
+        new_job = next_job + jnp.cumsum(handing_in) - 1
+        refill = handing_in & (new_job < live_jobs)
+        job = jnp.where(handing_in, jnp.where(refill, new_job, -1), job)
+        fresh = init(*inputs(job))
+        states = jax.tree.map(lambda a, b: jnp.where(refill.reshape((-1,) + (1,) * (a.ndim - 1)), a, b),
+                              fresh, states)
+        return states, job, next_job + jnp.sum(handing_in), results, iterations + 1
 
-    _, final = jax.lax.while_loop(cond, body, (jnp.int32(0), init(worlds, params)))
-    report = jax.vmap(over_worlds(outcome, 0, 0, None), in_axes=(0, None, 0))
-    return report(final, worlds, params)
+    carry = (states, job, jnp.minimum(slots, live_jobs).astype(jnp.int32), blank, jnp.int32(0))
+    _, _, _, results, iterations = jax.lax.while_loop(lambda c: jnp.any(c[1] >= 0), body, carry)
+    by_config = jax.tree.map(lambda r: jnp.swapaxes(r.reshape((num_worlds, num_configs) + r.shape[1:]), 0, 1),
+                             results)
+    return by_config, iterations
 
 
 def _pad(batch: World, size: int) -> World:
@@ -109,17 +138,19 @@ def run(
     num_worlds: int,
     configs: Sequence[Config],
     num_steps: int,
-    chunk: int = 1024,
+    chunk: int = 4096,
     dtype=np.float32,
     progress: bool = True,
+    slots: int = 512,
+    stats: dict | None = None,
 ) -> dict[str, np.ndarray]:
-    """Evaluate `num_worlds` worlds (built chunk by chunk by `world_chunk(indices)`) under every config.
-
-    Returns the Outcome fields as numpy arrays of shape (len(configs), num_worlds).
-    """
+    """Evaluate `num_worlds` worlds (built chunk by chunk by `world_chunk(indices)`) under every config,
+    `slots` jobs side by side. Returns the Outcome fields as numpy arrays (len(configs), num_worlds);
+    `stats`, if given, receives the computed slot-steps and the live world-steps."""
     if chunk < 1:
         raise ValueError(f"--chunk must be at least 1, got {chunk}")
     params = jax.tree.map(jnp.asarray, stack_params(configs, dtype))
+    width = min(slots, chunk * len(configs))
 
     results = {name: [] for name in OUTCOME_NAMES}
     bar = tqdm(total=num_worlds, unit="world", disable=not progress, desc="survey")
@@ -127,7 +158,10 @@ def run(
         indices = np.arange(first, min(first + chunk, num_worlds))
         batch = jax.tree.map(np.asarray, world_chunk(indices))
         batch = jax.tree.map(lambda a: a.astype(dtype) if a.dtype.kind == "f" else a, _pad(batch, chunk))
-        out = jax.device_get(evaluate_chunk(batch, params, num_steps))
+        out, iterations = jax.device_get(evaluate_chunk(batch, params, len(indices), num_steps, width))
+        if stats is not None:
+            stats["slot_steps"] = stats.get("slot_steps", 0) + int(iterations) * width
+            stats["live_steps"] = stats.get("live_steps", 0) + int(np.asarray(out.steps)[:, : len(indices)].sum())
         for name in OUTCOME_NAMES:
             results[name].append(np.asarray(getattr(out, name))[:, : len(indices)])
         bar.update(len(indices))

@@ -18,6 +18,7 @@ corners, 1 m inside):
 from __future__ import annotations
 
 import math
+from functools import partial
 
 import jax
 import jax.numpy as jnp
@@ -121,6 +122,11 @@ def generate(seed: int, indices, family: str = "paper", num_obstacles: int = 25,
         raise ValueError(f"unknown family {family!r}; choose one of {', '.join(FAMILIES)}")
     if num_obstacles < 1:
         raise ValueError(f"--obstacles must be at least 1, got {num_obstacles}")
+    return _generate(jnp.uint32(seed), jnp.asarray(indices), params, family, num_obstacles)
+
+
+@partial(jax.jit, static_argnames=("family", "num_obstacles"))
+def _generate(seed, indices, params: Params, family: str, num_obstacles: int) -> World:
     base = jax.random.key(seed)
-    keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(jnp.asarray(indices))
+    keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(indices)
     return jax.vmap(lambda k: _one_world(k, family, num_obstacles, params))(keys)
