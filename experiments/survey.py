@@ -37,7 +37,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
                    help="sweep a Params field; several --sweep flags make a grid")
     p.add_argument("--chunk", type=int, default=4096, help="worlds per compiled chunk (default 4096)")
-    p.add_argument("--slots", type=int, default=512, help="jobs (world × config) run side by side (default 512)")
+    p.add_argument("--slots", type=int, default=256,
+                   help="jobs (world × config) run side by side on each device (default 256)")
+    p.add_argument("--devices", type=int, default=0,
+                   help="devices to shard the worlds over (default 0: all; on a CPU, one per core)")
     p.add_argument("--x64", action="store_true", help="run in float64 (default float32)")
     p.add_argument("--worlds-file", help="JSON world file (SPEC §10) instead of random worlds")
     p.add_argument("--out", default=os.path.join("out", "survey"), help="output folder (default out/survey)")
@@ -81,6 +84,12 @@ def _configure(args):
         raise UsageError(f"--chunk must be at least 1, got {args.chunk}")
     if args.slots < 1:
         raise UsageError(f"--slots must be at least 1, got {args.slots}")
+    import jax
+
+    available = len(jax.devices())
+    if not 0 <= args.devices <= available:
+        raise UsageError(f"--devices {args.devices}: {available} device(s) available")
+    args.devices = args.devices or available
     if not 0 <= args.seed < 2**32:
         raise UsageError(f"--seed must be in [0, 2**32), got {args.seed}")
     if args.family not in worlds.FAMILIES:
@@ -141,6 +150,8 @@ def _summary(configs, results, fig11_gain, args, base, wall, num_worlds) -> dict
             "seed": args.seed,
             "dtype": "float64" if args.x64 else "float32",
             "chunk": args.chunk,
+            "slots": args.slots,
+            "devices": args.devices,
             "params": params_to_json(base),
             "jax_version": jax.__version__,
             "device": str(jax.devices()[0].device_kind),
@@ -188,7 +199,17 @@ def _fig11_gain(configs, base, num_steps, chunk, dtype):
     return float(1 - r["time_to_target"][0, 0] / r["time_to_target"][1, 0])
 
 
+def use_all_cpu_cores() -> None:
+    """On a CPU, one XLA device does not use every core: ask for one host device per core, unless the
+    user chose a count. Must run before JAX starts (it has no effect once JAX is initialised)."""
+    flags = os.environ.get("XLA_FLAGS", "")
+    if "xla_force_host_platform_device_count" not in flags:
+        count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
+
+
 def main(argv=None) -> int:
+    use_all_cpu_cores()
     try:
         args = build_parser().parse_args(argv)
         if args.x64:
@@ -214,7 +235,7 @@ def main(argv=None) -> int:
     load = {}
     started = time.perf_counter()
     results = run(world_chunk, num_worlds, configs, num_steps, chunk=args.chunk, dtype=dtype,
-                  progress=not args.no_progress, slots=args.slots, stats=load)
+                  progress=not args.no_progress, slots=args.slots, devices=args.devices, stats=load)
     wall = time.perf_counter() - started
     fig11 = None if args.worlds_file else _fig11_gain(configs, base, num_steps, 1, dtype)
     summary = _summary(configs, results, fig11, args, base, wall, num_worlds)

@@ -53,22 +53,23 @@ def _scalar_params(params: Params) -> Params:
 
 
 def _read_worlds(worlds: World):
-    """The batched World as numpy arrays of one float dtype, and the per-world constants of the method."""
+    """The batched World as numpy arrays of one float dtype; obstacle columns transposed to (N, B)."""
     start = np.asarray(worlds.start)
     dtype = np.result_type(start.dtype, np.float32) if np.issubdtype(start.dtype, np.floating) else np.float64
     start = start.astype(dtype, copy=False)
     if start.ndim != 2:
         raise ValueError(f"expected a batched World (leading axis B): start has shape {start.shape}")
     obstacles = np.asarray(worlds.obstacles).astype(dtype, copy=False)
-    valid = np.asarray(worlds.valid, dtype=bool)
     target = np.asarray(worlds.target).astype(dtype, copy=False)
     b = start.shape[0]
+    slots = np.ascontiguousarray(np.moveaxis(obstacles, 0, -1))  # (N, 3, B)
     world = {
         "heading": np.broadcast_to(np.asarray(worlds.heading).astype(dtype, copy=False), (b,)),
         "px": start[:, 0], "py": start[:, 1],
-        "tx": target[:, 0], "ty": target[:, 1],
-        "rt": np.broadcast_to(np.asarray(worlds.target_radius).astype(dtype, copy=False), (b,)),
-        "cx": obstacles[..., 0], "cy": obstacles[..., 1], "ro": obstacles[..., 2], "valid": valid,
+        "tx": np.ascontiguousarray(target[:, 0]), "ty": np.ascontiguousarray(target[:, 1]),
+        "rt": np.ascontiguousarray(np.broadcast_to(np.asarray(worlds.target_radius).astype(dtype, copy=False), (b,))),
+        "cx": slots[:, 0], "cy": slots[:, 1], "ro": slots[:, 2],
+        "valid": np.ascontiguousarray(np.asarray(worlds.valid, dtype=bool).T),
     }
     return world, dtype
 
@@ -79,25 +80,32 @@ def _constants(w: dict, p: Params, dtype) -> dict:
     valid = w["valid"]
     r_infl = p.robot_radius + w["ro"] + p.margin  # step 1, R_I = R_R + R_O + margin
     neg_inf = np.array(-np.inf, dtype)
+    dxt, dyt = w["tx"] - w["cx"], w["ty"] - w["cy"]
     return {
-        "cx": w["cx"], "cy": w["cy"], "ro": w["ro"],
+        "cx": np.ascontiguousarray(w["cx"]), "cy": np.ascontiguousarray(w["cy"]),
+        "ro": np.ascontiguousarray(w["ro"]),
         "ro_gap": np.where(valid, w["ro"], neg_inf),
         "r_infl": np.where(valid, r_infl, neg_inf),
-        "d_to": np.hypot(w["tx"][:, None] - w["cx"], w["ty"][:, None] - w["cy"]),
+        "d_to": np.sqrt(dxt * dxt + dyt * dyt),
         "tx": w["tx"], "ty": w["ty"], "rt": w["rt"],
     }
 
 
+def _norm(dx, dy):
+    """|(dx, dy)| = sqrt(dx² + dy²), as the JAX code (safe_norm) computes it."""
+    return np.sqrt(dx * dx + dy * dy)
+
+
 def _offsets(x, y, c: dict):
-    """c − p for every obstacle and D_RO = |p − c|, (B, N)."""
-    dx = c["cx"] - x[:, None]
-    dy = c["cy"] - y[:, None]
-    return dx, dy, np.hypot(dx, dy)
+    """c − p for every obstacle and D_RO = |p − c|, (N, B)."""
+    dx = c["cx"] - x
+    dy = c["cy"] - y
+    return dx, dy, _norm(dx, dy)
 
 
 def _clearance(d_ro, c: dict, p: Params):
     """Step 12: min over valid obstacles of |p − c_i| − R_R − R_O,i (+inf with no valid obstacle)."""
-    return np.min(d_ro - p.robot_radius - c["ro_gap"], axis=1, initial=np.inf)
+    return np.min(d_ro - p.robot_radius - c["ro_gap"], axis=0, initial=np.inf)
 
 
 def _initial_state(w: dict, c: dict, p: Params, dtype) -> dict:
@@ -107,7 +115,7 @@ def _initial_state(w: dict, c: dict, p: Params, dtype) -> dict:
     dx, dy, d_ro = _offsets(x, y, c)
     gap = _clearance(d_ro, c, p).astype(dtype, copy=False)
     collided = gap < 0
-    reached = np.hypot(x - c["tx"], y - c["ty"]) <= c["rt"]
+    reached = _norm(x - c["tx"], y - c["ty"]) <= c["rt"]
     zero = np.zeros(b, dtype)
     izero = np.zeros(b, np.int32)
     return {
@@ -137,50 +145,53 @@ def _safe_div(num, den, fallback=0.0):
 def _rule1(candidates, nearness, s: dict, c: dict, ux, uy, length, avoid):
     """Step 3, Rule 1: the candidate with the smallest nearness; exact ties go to the smallest D_PRO, then
     the smallest D_TO, then the lowest index (0 when nothing is constrained)."""
-    masked = np.where(candidates, nearness, np.inf)
-    k = np.argmin(masked, axis=1)
-    rows = np.arange(k.shape[0])
-    best = masked[rows, k]
-    tied = avoid & (np.count_nonzero(masked == best[:, None], axis=1) > 1)
+    masked = np.full_like(nearness, np.inf)  # nearness of the candidates, +inf elsewhere
+    np.copyto(masked, nearness, where=candidates)
+    best = np.minimum.reduce(masked, axis=0)
+    first = masked == best
+    n = first.shape[0]
+    if n < 256:  # index of the first minimum: N − max((N − i)·first_i), in uint8 (faster than argmax)
+        k = n - np.maximum.reduce(first * np.arange(n, 0, -1, dtype=np.uint8)[:, None], axis=0).astype(np.intp)
+    else:
+        k = np.argmax(first, axis=0)
+    tied = avoid & (np.add.reduce(first.view(np.uint8), axis=0, dtype=np.int32) > 1)
     if tied.any():  # exact ties are rare: break them on the few worlds that have one
         r = np.flatnonzero(tied)
-        cand = candidates[r] & (masked[r] == best[r, None])
-        dx, dy, d_ro = s["dx"][r], s["dy"][r], s["d_ro"][r]
-        cross = np.abs(ux[r, None] * dy - uy[r, None] * dx)
-        d_pro = np.where(length[r, None] == 0, d_ro, _safe_div(cross, length[r, None]))
-        for key in (d_pro, c["d_to"][r]):
-            key_best = np.min(np.where(cand, key, np.inf), axis=1)
-            cand = cand & (key == key_best[:, None])
-        k = k.copy()
-        k[r] = np.argmax(cand, axis=1)
-    return k, rows
+        cand = first[:, r]
+        dx, dy, d_ro, length_r = s["dx"][:, r], s["dy"][:, r], s["d_ro"][:, r], length[r]
+        cross = np.abs(ux[r] * dy - uy[r] * dx)
+        d_pro = np.where(length_r == 0, d_ro, cross / np.where(length_r == 0, 1, length_r))
+        for key in (d_pro, c["d_to"][:, r]):
+            key_best = np.min(np.where(cand, key, np.inf), axis=0)
+            cand = cand & (key == key_best)
+        k[r] = np.argmax(cand, axis=0)
+    return k
 
 
 def _period(s: dict, c: dict, p: Params) -> dict:
     """One control period (method.md steps 1-12) for every world of `s`; the caller freezes finished ones."""
     x, y, th = s["x"], s["y"], s["th"]
-    dx, dy, d_ro = s["dx"], s["dy"], s["d_ro"]
+    dx, dy, d_ro = s["dx"], s["dy"], s["d_ro"]  # c − p and |p − c|, (N, B), measured at the end of last period
     tx, ty = c["tx"], c["ty"]
 
-    # Steps 1-2: perceptions and Algorithm 1 (padding slots have R_I = −inf).
+    # Steps 1-2: perceptions and Algorithm 1 (padding slots have R_I = −inf, so they never constrain).
     ux, uy = tx - x, ty - y
-    length = np.hypot(ux, uy)
+    len2 = ux * ux + uy * uy
+    length = np.sqrt(len2)
     if p.orbital:
-        len2 = ux * ux + uy * uy
-        dot = dx * ux[:, None] + dy * uy[:, None]
-        lam = np.clip(_safe_div(dot, len2[:, None]), 0.0, 1.0)
-        if not length.all():  # robot exactly on the target: the segment is the point p
-            lam = np.where(length[:, None] == 0, 0.0, lam)
-        d_seg = np.hypot(x[:, None] + lam * ux[:, None] - c["cx"], y[:, None] + lam * uy[:, None] - c["cy"])
+        # λ = clip((c − p)·u / L², 0, 1); at L = 0 the numerator is 0 too, so a unit denominator gives λ = 0.
+        lam = np.clip((dx * ux + dy * uy) / np.where(len2 == 0, 1, len2), 0.0, 1.0)
+        d_seg = _norm(x + lam * ux - c["cx"], y + lam * uy - c["cy"])
         candidates = d_seg <= c["r_infl"]
     else:
         candidates = d_ro <= c["r_infl"]
-    avoid = candidates.any(axis=1)
+    avoid = np.logical_or.reduce(candidates, axis=0)
 
     # Step 3: Rule 1.
     nearness = d_ro - c["r_infl"] if p.rule1_edge else d_ro
-    k, rows = _rule1(candidates, nearness, s, c, ux, uy, length, avoid)
-    ckx, cky = c["cx"][rows, k], c["cy"][rows, k]
+    k = _rule1(candidates, nearness, s, c, ux, uy, length, avoid)
+    cols = np.arange(k.shape[0])
+    ckx, cky = c["cx"][k, cols], c["cy"][k, cols]
 
     # Step 4: obstacle frame (eq. 12).
     alpha = np.arctan2(ty - cky, tx - ckx)
@@ -194,9 +205,9 @@ def _period(s: dict, c: dict, p: Params) -> dict:
     direction = np.where(s["avoiding"], s["direction"], fresh) if p.rule2 else fresh
 
     # Step 6: radius (Rule 3, Algorithm 2 lines 1-7).
-    rc_attract = (p.robot_radius + c["ro"][rows, k] + p.margin) - (p.xi if p.rule3 else 0.0)
+    rc_attract = (p.robot_radius + c["ro"][k, cols] + p.margin) - (p.xi if p.rule3 else 0.0)
     same = s["avoiding"] & (s["obstacle"] == k)
-    rc = np.where(x_o <= 0, rc_attract, np.where(same, s["rc"] + p.rc_growth * p.dt, rc_attract))
+    rc = np.where((x_o > 0) & same, s["rc"] + p.rc_growth * p.dt, rc_attract)
 
     # Step 7: limit cycle (eqs. 5-6), θ_d (eq. 7) and the analytic θ̇_d, heading law (eqs. 8-9).
     cos_th, sin_th = np.cos(th), np.sin(th)
@@ -219,7 +230,7 @@ def _period(s: dict, c: dict, p: Params) -> dict:
     v_at = -p.k * (cos_th * ex + sin_th * ey)
     w_at = -p.k * (-sin_th * ex + cos_th * ey) / p.l1
 
-    # Step 9: selection and saturation.
+    # Step 9: selection and saturation (a zero speed imposes no limit).
     v = np.where(avoid, np.asarray(p.speed, x.dtype), v_at)
     w = np.where(avoid, w_av, w_at)
     scale = np.minimum(1.0, np.minimum(_safe_div(p.v_max, np.abs(v), np.inf), _safe_div(p.w_max, np.abs(w), np.inf)))
@@ -230,13 +241,13 @@ def _period(s: dict, c: dict, p: Params) -> dict:
     y_new = y + v * sin_th * p.dt
     th_new = th + w * p.dt
 
-    # Step 12: metrics at the new pose; the offsets are the next period's perceptions too.
+    # Step 12: metrics at the new pose; its obstacle offsets are the next period's perceptions too.
     t = s["t"]
     t_new = t + 1
     dx_new, dy_new, d_ro_new = _offsets(x_new, y_new, c)
     gap = _clearance(d_ro_new, c, p)
     colliding = gap < 0
-    reached = np.hypot(x_new - tx, y_new - ty) <= c["rt"]
+    reached = _norm(x_new - tx, y_new - ty) <= c["rt"]
     not_first = t > 0
     zero = np.zeros_like(rc)
     return {
@@ -253,7 +264,7 @@ def _period(s: dict, c: dict, p: Params) -> dict:
         "collision_step": np.where(colliding & ~s["collided"], t_new, s["collision_step"]),
         "penetration": np.where(colliding, np.maximum(s["penetration"], -gap), s["penetration"]),
         "min_clearance": np.minimum(s["min_clearance"], gap),
-        "path_length": s["path_length"] + np.hypot(x_new - x, y_new - y),
+        "path_length": s["path_length"] + _norm(x_new - x, y_new - y),
         "switches": s["switches"] + (not_first & (avoid != s["avoiding"])),
         "avoid_steps": s["avoid_steps"] + avoid,
         "abs_w": s["abs_w"] + np.abs(w) * p.dt,
@@ -280,9 +291,14 @@ def _outcome(s: dict, c: dict, p: Params, dtype) -> Outcome:
         time_avoiding=s["avoid_steps"].astype(dtype) * p.dt,
         abs_w=s["abs_w"],
         abs_dw=s["abs_dw"],
-        final_distance=np.hypot(s["x"] - c["tx"], s["y"] - c["ty"]),
+        final_distance=_norm(s["x"] - c["tx"], s["y"] - c["ty"]),
         steps=s["t"].astype(np.int32),
     )
+
+
+def _take(arrays: dict, keep) -> dict:
+    """The worlds `keep` (a mask or indices over B, the last axis) of every array."""
+    return {name: a[..., keep] for name, a in arrays.items()}
 
 
 def rollout(worlds: World, params: Params = Params(), num_steps: int | None = None,
@@ -312,7 +328,7 @@ def rollout(worlds: World, params: Params = Params(), num_steps: int | None = No
         live = ~_finished(s, p, n_max)
         if not live.all():
             index = index[live]
-            s, c = ({name: a[live] for name, a in d.items()} for d in (s, c))
+            s, c = (_take(d, live) for d in (s, c))
         for _ in range(n):
             if index.size == 0:
                 if stop_when_done:
@@ -329,7 +345,7 @@ def rollout(worlds: World, params: Params = Params(), num_steps: int | None = No
                     final[name][out] = s[name][done]
                 keep = ~done
                 index = index[keep]
-                s, c = ({name: a[keep] for name, a in d.items()} for d in (s, c))
+                s, c = (_take(d, keep) for d in (s, c))
         for name in _STATE:
             final[name][index] = s[name]
         s = final
@@ -340,9 +356,12 @@ def rollout(worlds: World, params: Params = Params(), num_steps: int | None = No
                 break
             new = _period(s, c, p)
             iterations += 1
-            live_steps += int(np.count_nonzero(alive))
-            for name in _STATE:  # freeze the finished worlds (their cached offsets are never used again)
-                new[name] = np.where(alive, new[name], s[name])
+            live = int(np.count_nonzero(alive))
+            live_steps += live
+            all_alive = live == alive.shape[0]
+            if not all_alive:  # freeze the finished worlds (their cached offsets are never used again)
+                for name in _STATE:
+                    new[name] = np.where(alive, new[name], s[name])
             s = new
             alive = ~_finished(s, p, n_max)
     result = _outcome(s, constants, p, dtype)

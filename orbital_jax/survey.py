@@ -11,6 +11,7 @@ chunks (the last one padded, its padding dropped), so one compiled program serve
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 from functools import partial
 from typing import Callable, Mapping, Sequence
@@ -18,6 +19,7 @@ from typing import Callable, Mapping, Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import PartitionSpec as P
 from tqdm.auto import tqdm
 
 from .metrics import outcome
@@ -77,6 +79,9 @@ def _gather(tree, index):
     return jax.tree.map(lambda a: a[index], tree)
 
 
+REFILL_EVERY = 4  # periods between two refills: the refill costs about half a step, a finished job waits < 4
+
+
 @partial(jax.jit, static_argnames=("num_steps", "slots"))
 def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slots: int):
     """Outcomes (configs, worlds) of one chunk whose first `num_valid` worlds are real (the rest is
@@ -105,7 +110,7 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     def body(carry):
         states, job, next_job, results, iterations = carry
         world, p = inputs(job)
-        states = advance(states, world, p)
+        states = jax.lax.fori_loop(0, REFILL_EVERY, lambda _, s: advance(s, world, p), states)
         handing_in = (job >= 0) & (done(states, p) | (states.t >= num_steps))
         slot_of = jnp.where(handing_in, job, jobs)  # out of range: dropped
         results = jax.tree.map(lambda r, o: r.at[slot_of].set(o, mode="drop"), results,
@@ -116,7 +121,7 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
         fresh = init(*inputs(job))
         states = jax.tree.map(lambda a, b: jnp.where(refill.reshape((-1,) + (1,) * (a.ndim - 1)), a, b),
                               fresh, states)
-        return states, job, next_job + jnp.sum(handing_in), results, iterations + 1
+        return states, job, next_job + jnp.sum(handing_in), results, iterations + REFILL_EVERY
 
     carry = (states, job, jnp.minimum(slots, live_jobs).astype(jnp.int32), blank, jnp.int32(0))
     _, _, _, results, iterations = jax.lax.while_loop(lambda c: jnp.any(c[1] >= 0), body, carry)
@@ -133,6 +138,23 @@ def _pad(batch: World, size: int) -> World:
     return jax.tree.map(lambda a: np.concatenate([a, np.repeat(a[-1:], missing, axis=0)]), batch)
 
 
+@functools.lru_cache(maxsize=None)
+def _sharded_chunk(devices: int, num_steps: int, slots: int):
+    """`evaluate_chunk` on `devices` devices at once: the chunk's worlds are split into one queue per
+    device along a 1-D mesh (`shard_map`), each device running its own loop with no communication."""
+    mesh = jax.make_mesh((devices,), ("worlds",), axis_types=(jax.sharding.AxisType.Auto,),
+                         devices=jax.devices()[:devices])
+
+    def per_device(worlds, params, num_valid):
+        out, iterations = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots)
+        return jax.tree.map(lambda a: a[None], out), iterations[None]
+
+    spec = P("worlds")
+    # check_vma=False: the queue loop starts from constants (replicated) and carries per-device values.
+    return jax.jit(jax.shard_map(per_device, mesh=mesh, in_specs=(spec, P(), spec), out_specs=(spec, spec),
+                                 check_vma=False))
+
+
 def run(
     world_chunk: Callable[[np.ndarray], World],
     num_worlds: int,
@@ -141,29 +163,43 @@ def run(
     chunk: int = 4096,
     dtype=np.float32,
     progress: bool = True,
-    slots: int = 512,
+    slots: int = 256,
+    devices: int = 1,
     stats: dict | None = None,
 ) -> dict[str, np.ndarray]:
-    """Evaluate `num_worlds` worlds (built chunk by chunk by `world_chunk(indices)`) under every config,
-    `slots` jobs side by side. Returns the Outcome fields as numpy arrays (len(configs), num_worlds);
-    `stats`, if given, receives the computed slot-steps and the live world-steps."""
-    if chunk < 1:
-        raise ValueError(f"--chunk must be at least 1, got {chunk}")
+    """Evaluate `num_worlds` worlds (built chunk by chunk by `world_chunk(indices)`) under every config.
+
+    Each chunk is split over `devices` devices, each serving its part of the chunk with `slots` jobs side
+    by side. Only the per-world outcomes are kept: memory is bounded by the chunk, whatever `num_worlds`.
+    Returns the Outcome fields as numpy arrays (len(configs), num_worlds); `stats`, if given, receives
+    the computed slot-steps and the live world-steps.
+    """
+    if chunk < 1 or slots < 1:
+        raise ValueError(f"chunk and slots must be at least 1, got {chunk} and {slots}")
+    if not 1 <= devices <= len(jax.devices()):
+        raise ValueError(f"--devices {devices}: this machine has {len(jax.devices())} device(s)")
     params = jax.tree.map(jnp.asarray, stack_params(configs, dtype))
-    width = min(slots, chunk * len(configs))
+    part = -(-chunk // devices)  # worlds per device and chunk
+    width = min(slots, part * len(configs))
+    evaluate = _sharded_chunk(devices, num_steps, width)
 
     results = {name: [] for name in OUTCOME_NAMES}
     bar = tqdm(total=num_worlds, unit="world", disable=not progress, desc="survey")
     for first in range(0, num_worlds, chunk):
         indices = np.arange(first, min(first + chunk, num_worlds))
         batch = jax.tree.map(np.asarray, world_chunk(indices))
-        batch = jax.tree.map(lambda a: a.astype(dtype) if a.dtype.kind == "f" else a, _pad(batch, chunk))
-        out, iterations = jax.device_get(evaluate_chunk(batch, params, len(indices), num_steps, width))
+        batch = _pad(jax.tree.map(lambda a: a.astype(dtype) if a.dtype.kind == "f" else a, batch), part * devices)
+        split = jax.tree.map(lambda a: a.reshape((devices, part) + a.shape[1:]), batch)
+        num_valid = np.clip(len(indices) - part * np.arange(devices), 0, part).astype(np.int32)
+        out, iterations = jax.device_get(evaluate(split, params, num_valid))
+        # (devices, configs, part) -> (configs, worlds of the chunk)
+        out = {n: np.moveaxis(np.asarray(getattr(out, n)), 0, 1).reshape(len(configs), -1)[:, : len(indices)]
+               for n in OUTCOME_NAMES}
         if stats is not None:
-            stats["slot_steps"] = stats.get("slot_steps", 0) + int(iterations) * width
-            stats["live_steps"] = stats.get("live_steps", 0) + int(np.asarray(out.steps)[:, : len(indices)].sum())
+            stats["slot_steps"] = stats.get("slot_steps", 0) + int(np.sum(iterations)) * width
+            stats["live_steps"] = stats.get("live_steps", 0) + int(out["steps"].sum())
         for name in OUTCOME_NAMES:
-            results[name].append(np.asarray(getattr(out, name))[:, : len(indices)])
+            results[name].append(out[name])
         bar.update(len(indices))
     bar.close()
     return {name: np.concatenate(parts, axis=1) for name, parts in results.items()}

@@ -1,0 +1,160 @@
+"""orbital-figures: the paper's figures (3, 5–11) and the survey plots, as PNG files.
+
+Every trajectory is a `rollout(..., record=True)`; all scenario runs go through one compiled batch
+(orbital_jax.plotting.simulate). Without --survey a small survey (300 paper worlds, 32 with --quick) is
+run into a temporary folder with experiments.survey and plotted. Prints each written path. Bad input gets
+one error line on stderr and exit status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import io
+import os
+import sys
+import tempfile
+
+
+class UsageError(Exception):
+    """A bad flag or input folder: reported as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # one line instead of argparse's usage block
+        raise UsageError(message)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="orbital-figures", description=__doc__.splitlines()[0])
+    p.add_argument("--out", default=os.path.join("docs", "figures"), help="output folder (default docs/figures)")
+    p.add_argument("--survey", metavar="DIR",
+                   help="plot this survey folder (summary.json, runs.csv, failures.json) instead of running one")
+    p.add_argument("--quick", action="store_true", help="reduced sizes (32 survey worlds, coarser fields)")
+    p.add_argument("--survey-worlds", type=int, default=None,
+                   help="worlds of the survey run when --survey is not given (default 300, 32 with --quick)")
+    return p
+
+
+FIGURE_FILES = (
+    "fig03_reactive_vs_orbital.png",
+    "fig05_limit_cycles.png",
+    "fig06_areas.png",
+    "fig07_rule2.png",
+    "fig08_u_shape.png",
+    "fig09_rule3.png",
+    "fig10_lyapunov.png",
+    "fig11_reactive_vs_orbital.png",
+)
+
+
+def _check_out(out: str) -> None:
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise UsageError(f"--out {out}: exists and is not a folder")
+    try:
+        os.makedirs(out, exist_ok=True)
+    except OSError as error:
+        raise UsageError(f"--out {out}: cannot create ({error.strerror})") from None
+    if not os.access(out, os.W_OK):
+        raise UsageError(f"--out {out}: not writable")
+
+
+def paper_figures(out: str, quick: bool = False) -> list[str]:
+    """Figures 3, 5–11 into `out`; returns the written paths."""
+    from orbital_jax import Params, plotting, scenarios
+
+    p = Params()
+    reactive = p.replace(orbital=False)
+    specs = {  # name: (world, params); every run goes through the same compiled batch
+        "fig3a": (scenarios.fig3(p), reactive),
+        "fig3b": (scenarios.fig3(p), p),
+        "fig11a": (scenarios.fig11(p), reactive),
+        "fig11b": (scenarios.fig11(p), p),
+        "fig7a": (scenarios.fig7(p), p.replace(rule2=False)),
+        "fig7b": (scenarios.fig7(p), p),
+        "fig8": (scenarios.fig8(p), p),
+        "fig9a": (scenarios.fig9(p), p.replace(orbital=False, rule3=False)),
+        "fig9b": (scenarios.fig9(p), reactive),
+    }
+    runs = dict(zip(specs, plotting.simulate(list(specs.values()))))
+    path = lambda name: os.path.join(out, name)  # noqa: E731
+    f = FIGURE_FILES
+    written = [
+        plotting.save_trajectory_pair(
+            path(f[0]), [runs["fig3a"], runs["fig3b"]],
+            ["(a) Without orbital algorithm (reactive: $D_{RO} \\leq R_I$)",
+             "(b) With orbital algorithm (segment test)"],
+            "Fig. 3 — robot trajectory while anticipating or not the obstacle collision"),
+        plotting.save_limit_cycles(path(f[1]), n=25 if quick else 61, density=0.8 if quick else 1.4),
+        plotting.save_areas(path(f[2]), n=121 if quick else 301),
+        plotting.save_trajectory_pair(
+            path(f[3]), [runs["fig7a"], runs["fig7b"]],
+            ["(a) Rule 2 off: direction not imposed", "(b) Rule 2 on: direction kept while avoiding"],
+            "Fig. 7 — influence of Rule 2 (orbital mode, two overlapping obstacles)", controller=True),
+        plotting.save_controller_single(
+            path(f[4]), runs["fig8"], "Orbital mode, Rules 1–3 on",
+            "Fig. 8 — obstacles in a U shape"),
+        plotting.save_trajectory_pair(
+            path(f[5]), [runs["fig9a"], runs["fig9b"]],
+            ["(a) Rule 3 off ($\\xi$ = 0: $R_c = R_I$)",
+             f"(b) Rule 3 on ($R_c = R_I - \\xi$, $\\xi$ = {float(p.xi):g} m)"],
+            "Fig. 9 — trajectory oscillations (reactive activation, $D_{RO} \\leq R_I$)", controller=True,
+            time_labels=False, zoom=_around(runs["fig9a"].world, 0, 2.8)),
+        plotting.save_lyapunov(
+            path(f[6]), runs["fig3a"],
+            "Fig. 10 — Lyapunov functions of the two controllers along the fig. 3(a) run (reactive), "
+            f"{plotting.describe(runs['fig3a'])}"),
+        plotting.save_trajectory_pair(
+            path(f[7]), [runs["fig11a"], runs["fig11b"]],
+            ["(a) Without orbital algorithm (reactive)", "(b) With orbital algorithm"],
+            "Fig. 11 — 25 obstacles (world 3 of the paper family, seed 0)"),
+    ]
+    return written
+
+
+def _around(world, index: int, half: float) -> tuple[float, float, float, float]:
+    """A square box of half-width `half` metres around obstacle `index` of `world`."""
+    x, y = (float(v) for v in world.obstacles[index][:2])
+    return x - half, x + half, y - half, y + half
+
+
+def _run_survey(folder: str, worlds: int) -> None:
+    """A small paper-family survey (orbital vs reactive) into `folder`, its table discarded."""
+    from experiments import survey
+
+    argv = ["--worlds", str(worlds), "--chunk", str(worlds), "--out", folder, "--no-progress"]
+    with contextlib.redirect_stdout(io.StringIO()):
+        status = survey.main(argv)
+    if status != 0:
+        raise RuntimeError(f"the survey run failed with status {status}")
+
+
+def main(argv=None) -> int:
+    try:
+        args = build_parser().parse_args(argv)
+        if args.survey_worlds is not None and args.survey_worlds < 1:
+            raise UsageError(f"--survey-worlds must be at least 1, got {args.survey_worlds}")
+        _check_out(args.out)
+        from orbital_jax import plotting
+
+        data = plotting.load_survey(args.survey) if args.survey else None
+    except (UsageError, ValueError) as error:  # SurveyDataError is a ValueError
+        print(f"orbital-figures: error: {error}", file=sys.stderr)
+        return 2
+
+    for path in paper_figures(args.out, args.quick):
+        print(path, flush=True)
+    if data is not None:
+        paths = plotting.survey_plots(args.survey, dest=args.out)
+    else:
+        worlds = args.survey_worlds or (32 if args.quick else 300)
+        with tempfile.TemporaryDirectory(prefix="orbital-figures-") as folder:
+            _run_survey(folder, worlds)
+            paths = plotting.survey_plots(folder, dest=args.out)
+    for path in paths:
+        print(path, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
