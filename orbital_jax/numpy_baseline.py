@@ -323,29 +323,31 @@ def rollout(worlds: World, params: Params = Params(), num_steps: int | None = No
     constants = c
     iterations = live_steps = 0
     if compact:
+        # Finished worlds have their final state copied out when they finish; they leave the working
+        # arrays (a copy of every array) once they are a quarter of them, and are carried along until then.
         final = {name: s[name].copy() for name in _STATE}
-        index = np.arange(s["x"].shape[0])
-        live = ~_finished(s, p, n_max)
-        if not live.all():
-            index = index[live]
-            s, c = (_take(d, live) for d in (s, c))
-        for _ in range(n):
-            if index.size == 0:
-                if stop_when_done:
-                    break
-                iterations += 1
-                continue
-            s = _period(s, c, p)
-            iterations += 1
-            live_steps += index.size
-            done = _finished(s, p, n_max)
-            if done.any():
-                out = index[done]
-                for name in _STATE:
-                    final[name][out] = s[name][done]
+        index = np.arange(s["x"].shape[0])  # the worlds of the working arrays
+        done = _finished(s, p, n_max)  # finished worlds of the working arrays (their final state is out)
+        for _ in range(n + 1):
+            live = index.size - int(np.count_nonzero(done))
+            if live and 4 * live <= 3 * index.size or live == 0:
                 keep = ~done
                 index = index[keep]
                 s, c = (_take(d, keep) for d in (s, c))
+                done = done[keep]
+            if iterations == n or (live == 0 and stop_when_done):
+                break
+            iterations += 1
+            live_steps += live
+            if live == 0:
+                continue
+            s = _period(s, c, p)
+            now = _finished(s, p, n_max) & ~done
+            if now.any():
+                out = index[now]
+                for name in _STATE:
+                    final[name][out] = s[name][now]
+                done |= now
         for name in _STATE:
             final[name][index] = s[name]
         s = final

@@ -406,7 +406,6 @@ def plot_areas(ax, centre=(0.0, 0.0), target=(5.5, 3.2), obstacle_radius: float 
     ax.pcolormesh(gx, gy, area, cmap=cmap, vmin=0.5, vmax=4.5, shading="auto", zorder=0)
     ax.add_patch(Circle(c, r_i, fill=False, edgecolor="0.2", ls=(0, (4, 3)), lw=1.2, zorder=2))
     ax.add_patch(Circle(c, obstacle_radius, facecolor="0.45", edgecolor="0.15", zorder=3))
-    ax.text(*c, "obstacle", ha="center", va="center", fontsize=8, color="white", zorder=4)
     label_angles = []
     for k in (1, 2, 3, 4):
         sel = inside & (area == k) & (np.hypot(gx - c[0], gy - c[1]) > obstacle_radius + 0.2)
@@ -440,7 +439,7 @@ def plot_areas(ax, centre=(0.0, 0.0), target=(5.5, 3.2), obstacle_radius: float 
     rc = r_i - float(params.xi)
     for ang in np.linspace(0, 2 * math.pi, 20, endpoint=False) + math.pi / 20:
         gap = min(abs((ang - a + math.pi) % (2 * math.pi) - math.pi) for a in label_angles) if label_angles else 9
-        if gap < 0.45:  # leave the area labels readable
+        if gap < 0.35:  # leave the area labels readable
             continue
         p = c + rc * np.array([math.cos(ang), math.sin(ang)])
         xo, yo = (float(v) for v in orbital.obstacle_frame(jnp.asarray(p), jnp.asarray(c), jnp.asarray(t)))
@@ -463,6 +462,8 @@ def save_areas(path: str, n: int = 301) -> str:
     ax = fig.subplots()
     plot_areas(ax, n=n)
     handles = [Patch(facecolor=AREA_COLOURS[k], label=AREA_NAMES[k].replace("\n", " ")) for k in (1, 2, 3, 4)]
+    handles += [Patch(facecolor="0.45", edgecolor="0.15", label="obstacle ($R_O$ = 0.8 m)"),
+                Line2D([], [], color="0.2", ls=(0, (4, 3)), label="circle of influence $R_I = R_R + R_O$ + margin")]
     handles.append(Line2D([], [], color="k", marker=r"$\rightarrow$", ls="none", ms=10,
                           label="limit-cycle direction applied"))
     ax.legend(handles=handles, loc="lower right", fontsize=7, framealpha=0.9)

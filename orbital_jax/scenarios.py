@@ -13,11 +13,13 @@ _R = 0.8  # obstacle radius of the author's course code
 
 
 def fig3(params: Params = Params()) -> World:
-    """Fig. 3: one world crossed with reactive (a) and orbital (b) activation. Axes x 0–15, y 15–25;
-    the robot starts on the left near y ≈ 20.5 and the target is on the right near y ≈ 22–23, with
-    obstacles along the way (their exact number and places are not legible: three are chosen)."""
-    return make_world([1.0, 20.0], [14.0, 23.0], [[5.0, 20.3, _R], [9.0, 22.0, _R], [11.5, 21.5, _R]],
-                      params=params)
+    """Fig. 3: one world crossed with reactive (a) and orbital (b) activation. Axes x 0–15, y 15–25; the
+    robot starts on the left near y ≈ 20.5, the target is on the right near y ≈ 21.5 and both paths rise
+    to y ≈ 23 on the way. Two obstacles are chosen (their number is not legible): the orbital robot goes
+    over both in one smooth avoidance, the reactive one threads between them. Of the 54 two-obstacle
+    layouts we tried around this reading, orbital was faster in 16; this is the one closest to the
+    figure's paths, not a typical case (the survey gives the typical one)."""
+    return make_world([1.0, 20.5], [14.0, 21.5], [[6.0, 20.8, _R], [9.0, 22.6, _R]], params=params)
 
 
 def fig7(params: Params = Params()) -> World:
