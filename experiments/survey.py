@@ -47,6 +47,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--compare", metavar="BASELINE.csv", help="exit 1 if outcomes or times differ from it")
     p.add_argument("--plots", action="store_true", help="also write the survey plots into --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--coordinator", metavar="HOST:PORT", help="multi-process run: address of process 0")
+    p.add_argument("--num-processes", type=int, default=1, help="multi-process run: number of processes")
+    p.add_argument("--process-id", type=int, default=0, help="multi-process run: this process's rank")
     return p
 
 
@@ -86,7 +89,7 @@ def _configure(args):
         raise UsageError(f"--slots must be at least 1, got {args.slots}")
     import jax
 
-    available = len(jax.devices())
+    available = len(jax.local_devices())
     if not 0 <= args.devices <= available:
         raise UsageError(f"--devices {args.devices}: {available} device(s) available")
     args.devices = args.devices or available
@@ -208,10 +211,50 @@ def use_all_cpu_cores() -> None:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
 
 
+def _start_distributed(args) -> None:
+    """Join a multi-process run (jax.distributed) when --coordinator is given."""
+    if args.coordinator is None:
+        return
+    if args.num_processes < 1 or not 0 <= args.process_id < args.num_processes:
+        raise UsageError(f"--process-id {args.process_id} must be in [0, --num-processes {args.num_processes})")
+    import jax
+
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")  # CPU processes exchange over Gloo
+    jax.distributed.initialize(args.coordinator, args.num_processes, args.process_id)
+
+
+def _run_share(args, world_chunk, num_worlds, configs, num_steps, dtype):
+    """This process's share of the worlds (a contiguous block of global indices), gathered from every
+    process into the full (configs, worlds) table, and the slot statistics summed over processes."""
+    import jax
+    from jax.experimental import multihost_utils
+
+    from orbital_jax.survey import run
+
+    count, rank = jax.process_count(), jax.process_index()
+    share = -(-num_worlds // count)
+    first = min(rank * share, num_worlds)
+    mine = np.arange(first, min(first + share, num_worlds))
+    load = {}
+    results = run(lambda idx: world_chunk(mine[idx]), len(mine), configs, num_steps, chunk=args.chunk,
+                  dtype=dtype, progress=not args.no_progress and rank == 0, slots=args.slots,
+                  devices=args.devices, stats=load) if len(mine) else None
+    if count == 1:
+        return results, load
+    padded = {k: np.zeros((len(configs), share), v.dtype) for k, v in (results or {}).items()}
+    for k in padded:
+        padded[k][:, : len(mine)] = results[k]
+    gathered = multihost_utils.process_allgather(padded)
+    merged = {k: np.concatenate(list(v), axis=1)[:, :num_worlds] for k, v in gathered.items()}
+    totals = multihost_utils.process_allgather(np.array([load.get("live_steps", 0), load.get("slot_steps", 0)]))
+    return merged, {"live_steps": int(totals[:, 0].sum()), "slot_steps": int(totals[:, 1].sum())}
+
+
 def main(argv=None) -> int:
     use_all_cpu_cores()
     try:
         args = build_parser().parse_args(argv)
+        _start_distributed(args)
         if args.x64:
             import jax
 
@@ -228,21 +271,22 @@ def main(argv=None) -> int:
         print(f"orbital-survey: error: {error}", file=sys.stderr)
         return 2
 
+    import jax
+
     from orbital_jax import report
-    from orbital_jax.survey import run
 
     dtype = np.float64 if args.x64 else np.float32
-    load = {}
     started = time.perf_counter()
-    results = run(world_chunk, num_worlds, configs, num_steps, chunk=args.chunk, dtype=dtype,
-                  progress=not args.no_progress, slots=args.slots, devices=args.devices, stats=load)
+    results, load = _run_share(args, world_chunk, num_worlds, configs, num_steps, dtype)
     wall = time.perf_counter() - started
+    if jax.process_index() != 0:
+        return 0  # process 0 writes the merged outputs
     fig11 = None if args.worlds_file else _fig11_gain(configs, base, num_steps, 1, dtype)
     summary = _summary(configs, results, fig11, args, base, wall, num_worlds)
     summary["run"]["live_fraction"] = load["live_steps"] / max(load["slot_steps"], 1)
-    header, rows = report.runs_table(configs, results, np.arange(num_worlds))
-    runs_csv = report.csv_text(header, rows)
-    report.write_atomic(os.path.join(args.out, "runs.csv"), runs_csv)
+    summary["run"]["processes"] = jax.process_count()
+    report.write_atomic(os.path.join(args.out, "runs.csv"),
+                        report.runs_rows(configs, results, np.arange(num_worlds)))
     report.write_atomic(os.path.join(args.out, "summary.json"), json.dumps(summary, indent=1))
     report.write_atomic(os.path.join(args.out, "failures.json"),
                         _failures(configs, results, world_chunk, num_worlds, base))

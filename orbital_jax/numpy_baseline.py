@@ -1,30 +1,37 @@
 """NumPy baseline of the orbital obstacle-avoidance simulator, vectorised across worlds.
 
-This is the yardstick for the benchmark: the method of docs/method.md (one control period, steps 1-12,
-with the finishing rule, the initial state and the outcomes of that page) written the way a careful NumPy
-user would write it for many worlds at once. Every step is one array operation over all worlds, on arrays
-of shape (B,) and (B, N) for B worlds of N obstacle slots; the only Python loop is over time steps. There is
-no loop over worlds or obstacles, no per-world branch (`np.where` selects, as in the JAX code), θ̇_d is the
-analytic Jacobian formula of method.md step 7 (as `orbital_jax.reference` computes it), the saturation,
-explicit Euler integration, freezing of finished worlds and running metrics (step 12) are those of the
-page. It is kept honest by tests/test_numpy_baseline.py, which checks it world by world against the
-plain-Python oracle `orbital_jax.reference` and against the JAX batch.
+What it is: the yardstick for the benchmark, the method of docs/method.md (one control period, steps 1-12,
+with that page's finishing rule, initial state and outcomes) written as the strongest plain NumPy a user
+would write for many worlds at once. It is kept honest by tests/test_numpy_baseline.py, which checks it world
+by world against the plain-Python oracle `orbital_jax.reference` and against the JAX batch (`jax.vmap` of
+`orbital_jax.rollout`).
+
+How: every step of a period is one array operation over all worlds, on arrays of shape (B,) per world and
+(N, B) per obstacle slot (the per-obstacle arrays are stored obstacle-major, the transpose of the World's
+(B, N), so that the reductions over obstacles of Algorithm 1, Rule 1 and the clearance run along contiguous
+rows: several times faster in NumPy than reducing the short last axis). The only Python loop is over time
+steps; there is no loop over worlds or obstacles and no per-world branch (`np.where` selects, as the JAX
+code does). θ̇_d is the analytic Jacobian formula of method.md step 7 (as `reference.heading_rate`); the
+saturation (step 9), explicit Euler integration (step 10), the freezing of finished worlds and the running
+metrics (step 12, the `Outcome` fields) are those of the page. Distances are sqrt(dx² + dy²), as in the JAX
+code (`safe.safe_norm`); the reference's `math.hypot` may differ in the last bit.
 
 What a NumPy user would also do, and this module does (none of it changes a result):
 - leave the time loop once every world is finished (`stop_when_done`);
-- compute what does not move once per world (R_I, D_TO, masks), and reuse the obstacle offsets and
-  distances measured at the new pose for the clearance (step 12) as the next period's perceptions (step 1);
-- compute D_PRO (used only to break exact Rule 1 ties) and the tie-breaking keys only for the worlds, if
-  any, whose smallest nearness is an exact tie (a subset operation, not a loop);
+- compute what does not move once (R_I, D_TO, the padding masks folded into the radii), and reuse the
+  obstacle offsets and distances measured at the new pose for the clearance (step 12) as the next period's
+  perceptions (step 1);
+- compute D_PRO (used only to break exact Rule 1 ties) and the tie-breaking keys only for the worlds, if any,
+  whose smallest nearness is an exact tie (a subset operation, not a loop);
 - branch in Python on the configuration (one scalar `Params` for the whole batch: orbital or reactive
   activation, rule switches), never on a world;
-- optionally (`compact=True`) drop finished worlds from the working arrays instead of freezing them with
-  `np.where`, so that the work per step follows the number of live worlds.
+- optionally (`compact=True`) drop finished worlds from the working arrays instead of computing them and
+  freezing them with `np.where`, so that the work per period follows the number of live worlds.
 
 Singular points are guarded like the JAX code (robot on an obstacle centre: θ_d = θ̇_d = 0; robot on the
-target: D_PRO = D_RO and λ = 0; zero speeds impose no saturation limit), with safe denominators, so no
-NaN and no floating-point warning is produced. The dtype follows the worlds (float64 or float32): the
-parameters enter as Python scalars, which NumPy treats as weakly typed.
+target: D_PRO = D_RO and λ = 0; a zero speed imposes no saturation limit) with safe denominators: no NaN and
+no floating-point warning. The dtype follows the worlds (float64 or float32): the parameters enter as Python
+scalars, which NumPy treats as weakly typed.
 """
 
 from __future__ import annotations
@@ -60,6 +67,8 @@ def _read_worlds(worlds: World):
     if start.ndim != 2:
         raise ValueError(f"expected a batched World (leading axis B): start has shape {start.shape}")
     obstacles = np.asarray(worlds.obstacles).astype(dtype, copy=False)
+    if obstacles.ndim != 3 or obstacles.shape[1] == 0:
+        raise ValueError(f"expected obstacles of shape (B, N, 3) with N >= 1, got {obstacles.shape}")
     target = np.asarray(worlds.target).astype(dtype, copy=False)
     b = start.shape[0]
     slots = np.ascontiguousarray(np.moveaxis(obstacles, 0, -1))  # (N, 3, B)
@@ -323,31 +332,25 @@ def rollout(worlds: World, params: Params = Params(), num_steps: int | None = No
     constants = c
     iterations = live_steps = 0
     if compact:
-        # Finished worlds have their final state copied out when they finish; they leave the working
-        # arrays (a copy of every array) once they are a quarter of them, and are carried along until then.
+        # The working arrays hold the live worlds only: a world that finishes has its final state copied
+        # out and leaves them (a copy of every array, in the periods where some world finished).
         final = {name: s[name].copy() for name in _STATE}
         index = np.arange(s["x"].shape[0])  # the worlds of the working arrays
-        done = _finished(s, p, n_max)  # finished worlds of the working arrays (their final state is out)
-        for _ in range(n + 1):
-            live = index.size - int(np.count_nonzero(done))
-            if live and 4 * live <= 3 * index.size or live == 0:
-                keep = ~done
+        finished = _finished(s, p, n_max)
+        for _ in range(n):
+            if finished.any():
+                out = index[finished]
+                for name in _STATE:
+                    final[name][out] = s[name][finished]
+                keep = ~finished
                 index = index[keep]
                 s, c = (_take(d, keep) for d in (s, c))
-                done = done[keep]
-            if iterations == n or (live == 0 and stop_when_done):
+            if index.size == 0 and stop_when_done:
                 break
             iterations += 1
-            live_steps += live
-            if live == 0:
-                continue
+            live_steps += index.size
             s = _period(s, c, p)
-            now = _finished(s, p, n_max) & ~done
-            if now.any():
-                out = index[now]
-                for name in _STATE:
-                    final[name][out] = s[name][now]
-                done |= now
+            finished = _finished(s, p, n_max)
         for name in _STATE:
             final[name][index] = s[name]
         s = final

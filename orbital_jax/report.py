@@ -30,30 +30,28 @@ def _cell(name: str, value) -> str:
     return f"{float(value):.6g}"
 
 
-def runs_table(configs: Sequence[Config], results: dict, world_ids: np.ndarray) -> tuple[list[str], list[list[str]]]:
-    """Header and rows of runs.csv: one row per world × configuration."""
+def runs_rows(configs: Sequence[Config], results: dict, world_ids: np.ndarray):
+    """The header, then the rows of runs.csv: one row per world × configuration (a generator, so that a
+    million-world table is written without holding its text in memory)."""
     sweep_keys = [k for k, _ in configs[0].sweep]
-    header = ["world", "mode", *sweep_keys, *OUTCOME_COLUMNS, *NUMBER_COLUMNS]
-    rows = []
+    yield ["world", "mode", *sweep_keys, *OUTCOME_COLUMNS, *NUMBER_COLUMNS]
     for c, config in enumerate(configs):
+        fixed = [config.mode, *(f"{v:g}" for _, v in config.sweep)]
+        columns = [results[n][c] for n in OUTCOME_COLUMNS + NUMBER_COLUMNS]
         for i, world in enumerate(world_ids):
-            row = [str(int(world)), config.mode, *(f"{v:g}" for _, v in config.sweep)]
-            row += [_cell(n, results[n][c, i]) for n in OUTCOME_COLUMNS + NUMBER_COLUMNS]
-            rows.append(row)
-    return header, rows
+            yield [str(int(world)), *fixed,
+                   *(_cell(n, col[i]) for n, col in zip(OUTCOME_COLUMNS + NUMBER_COLUMNS, columns))]
 
 
-def csv_text(header: list[str], rows: list[list[str]]) -> str:
+def csv_text(rows) -> str:
     buffer = io.StringIO()
-    writer = csv.writer(buffer, lineterminator="\n")
-    writer.writerow(header)
-    writer.writerows(rows)
+    csv.writer(buffer, lineterminator="\n").writerows(rows)
     return buffer.getvalue()
 
 
-def write_atomic(path: str, text: str) -> None:
-    """Write `text` to `path` through a temporary file in the same folder and a rename, so that a reader
-    never sees a half-written file."""
+def write_atomic(path: str, text_or_rows) -> None:
+    """Write a text, or CSV rows, to `path` through a temporary file in the same folder and a rename,
+    so that a reader never sees a half-written file."""
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
@@ -61,8 +59,11 @@ def write_atomic(path: str, text: str) -> None:
     os.umask(umask)
     os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the permissions open() would
     try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(text)
+        with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
+            if isinstance(text_or_rows, str):
+                handle.write(text_or_rows)
+            else:
+                csv.writer(handle, lineterminator="\n").writerows(text_or_rows)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

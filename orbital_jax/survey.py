@@ -143,7 +143,7 @@ def _sharded_chunk(devices: int, num_steps: int, slots: int):
     """`evaluate_chunk` on `devices` devices at once: the chunk's worlds are split into one queue per
     device along a 1-D mesh (`shard_map`), each device running its own loop with no communication."""
     mesh = jax.make_mesh((devices,), ("worlds",), axis_types=(jax.sharding.AxisType.Auto,),
-                         devices=jax.devices()[:devices])
+                         devices=jax.local_devices()[:devices])
 
     def per_device(worlds, params, num_valid):
         out, iterations = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots)
@@ -176,8 +176,8 @@ def run(
     """
     if chunk < 1 or slots < 1:
         raise ValueError(f"chunk and slots must be at least 1, got {chunk} and {slots}")
-    if not 1 <= devices <= len(jax.devices()):
-        raise ValueError(f"--devices {devices}: this machine has {len(jax.devices())} device(s)")
+    if not 1 <= devices <= len(jax.local_devices()):
+        raise ValueError(f"--devices {devices}: this process has {len(jax.local_devices())} device(s)")
     params = jax.tree.map(jnp.asarray, stack_params(configs, dtype))
     part = -(-chunk // devices)  # worlds per device and chunk
     width = min(slots, part * len(configs))

@@ -102,12 +102,13 @@ def test_options_change_nothing_and_stats_count_live_periods(runs, batch):
     n = oj.num_steps_for(params)
     compact, compact_stats = _strict_rollout(batch, params, n, compact=True, return_stats=True)
     full, full_stats = _strict_rollout(batch, params, n, stop_when_done=False, return_stats=True)
+    compact_full, compact_full_stats = _strict_rollout(batch, params, n, False, compact=True, return_stats=True)
     for name in oj.types.OUTCOME_NAMES:
-        for variant in (compact, full):
+        for variant in (compact, full, compact_full):
             assert np.array_equal(getattr(variant, name), getattr(out, name)), name
-    live = int(out.steps.sum())
+    live = int(out.steps.sum())  # a live world does one period per iteration, a finished one none
     assert stats == compact_stats == {"steps": int(out.steps.max()), "live_world_steps": live}
-    assert full_stats == {"steps": n, "live_world_steps": live}
+    assert full_stats == compact_full_stats == {"steps": n, "live_world_steps": live}
     assert out.path_length.dtype == np.float64 and out.steps.dtype == np.int32
 
 

@@ -100,7 +100,7 @@ def test_compare_reports_changes_with_exit_status_1(tmp_path, capsys):
     rows[3]["reached"] = "0" if rows[3]["reached"] == "1" else "1"
     header = list(rows[0])
     baseline = tmp_path / "baseline.csv"
-    baseline.write_text(report.csv_text(header, [[r[h] for h in header] for r in rows]))
+    baseline.write_text(report.csv_text([header] + [[r[h] for h in header] for r in rows]))
     capsys.readouterr()
     status, _ = _run(tmp_path, "again", "--worlds", "8", "--compare", str(baseline))
     text = capsys.readouterr().out

@@ -1,0 +1,48 @@
+"""Sharding over host devices and multi-process runs give the same per-world results as one device.
+
+Both run in subprocesses: the device count is fixed when JAX starts, and jax.distributed needs one
+process per rank."""
+
+from __future__ import annotations
+
+import os
+import socket
+import subprocess
+import sys
+
+RUN = ["--worlds", "24", "--param", "t_max=80", "--no-progress", "--chunk", "16"]
+
+
+def _survey(out, *flags, devices=4, timeout=240):
+    env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}")
+    return subprocess.Popen([sys.executable, "-m", "experiments.survey", "--out", str(out), *RUN, *flags],
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+
+
+def _finish(proc, timeout=240):
+    out, _ = proc.communicate(timeout=timeout)
+    assert proc.returncode == 0, out[-2000:]
+    return out
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("localhost", 0))
+        return s.getsockname()[1]
+
+
+def test_sharded_over_four_host_devices_matches_one_device(tmp_path):
+    _finish(_survey(tmp_path / "one", "--devices", "1"))
+    _finish(_survey(tmp_path / "four", "--devices", "4"))
+    assert (tmp_path / "one" / "runs.csv").read_bytes() == (tmp_path / "four" / "runs.csv").read_bytes()
+
+
+def test_two_processes_merge_into_the_single_process_result(tmp_path):
+    address = f"localhost:{_free_port()}"
+    flags = ["--coordinator", address, "--num-processes", "2"]
+    ranks = [_survey(tmp_path / "multi", *flags, "--process-id", str(r), devices=1) for r in (0, 1)]
+    for proc in ranks:
+        _finish(proc)
+    _finish(_survey(tmp_path / "single", devices=1))
+    assert (tmp_path / "multi" / "runs.csv").read_bytes() == (tmp_path / "single" / "runs.csv").read_bytes()
+    assert not (tmp_path / "multi" / ".tmp-runs.csv").exists()
