@@ -1,0 +1,168 @@
+"""orbital-bench: the plain reference, the vectorised NumPy baseline and the compiled JAX survey on the
+same generated worlds (paper family, 25 obstacles, default Params), in one process; and the scaling of
+the streamed survey to 10^6 worlds, each size in a fresh process so that its peak memory is its own.
+
+    orbital-bench --out docs/bench.json
+    orbital-bench --scaling 1000,10000,100000,1000000 --scaling-modes orbital
+
+Rates are live world-steps per second: periods of worlds not yet finished, whatever the engine computed
+besides. Compile time is the first call's time less a second, identical call's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+
+def _peak_rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
+
+
+def _setup(modes):
+    import jax
+
+    from orbital_jax import Params, num_steps_for, survey, worlds
+
+    base = Params()
+    return jax, base, num_steps_for(base), survey.make_configs(base, modes), worlds
+
+
+def bench_reference(batch, configs, count):
+    from orbital_jax import reference
+
+    live, started = 0, time.perf_counter()
+    for config in configs:
+        for i in range(count):
+            world = type(batch)(*(np.asarray(getattr(batch, f))[i] for f in batch.__dataclass_fields__))
+            live += reference.rollout(world, config.params).steps
+    wall = time.perf_counter() - started
+    return {"engine": "reference", "worlds": count, "wall_s": wall, "live_steps": live, "rate": live / wall}
+
+
+def bench_numpy(batch, configs, num_steps):
+    from orbital_jax import numpy_baseline
+
+    live, computed, started = 0, 0, time.perf_counter()
+    for config in configs:
+        _, stats = numpy_baseline.rollout(batch, config.params, num_steps, return_stats=True)
+        live += stats["live_world_steps"]
+        computed += stats["steps"] * batch.start.shape[0]
+    wall = time.perf_counter() - started
+    return {"engine": "numpy", "worlds": int(batch.start.shape[0]), "wall_s": wall, "live_steps": live,
+            "live_fraction": live / computed, "rate": live / wall}
+
+
+def bench_jax(make, num_worlds, configs, num_steps, devices, slots, chunk):
+    from orbital_jax import survey
+
+    kw = dict(chunk=chunk, progress=False, slots=slots, devices=devices)
+    started = time.perf_counter()
+    survey.run(make, num_worlds, configs, num_steps, **kw)
+    first = time.perf_counter() - started
+    stats = {}
+    started = time.perf_counter()
+    survey.run(make, num_worlds, configs, num_steps, stats=stats, **kw)
+    wall = time.perf_counter() - started
+    return {"engine": f"jax x{devices} device(s)", "worlds": num_worlds, "devices": devices, "slots": slots,
+            "compile_s": first - wall, "wall_s": wall, "live_steps": stats["live_steps"],
+            "live_fraction": stats["live_steps"] / stats["slot_steps"], "rate": stats["live_steps"] / wall}
+
+
+def scaling_child(num_worlds: int, modes, slots, chunk) -> dict:
+    """One size of the scaling table (run in its own process)."""
+    jax, base, num_steps, configs, worlds = _setup(modes)
+    from orbital_jax import survey
+
+    devices = len(jax.local_devices())
+    stats = {}
+    started = time.perf_counter()
+    results = survey.run(lambda idx: worlds.generate(0, idx, "paper", 25, base), num_worlds, configs,
+                         num_steps, chunk=chunk, progress=False, slots=slots, devices=devices, stats=stats)
+    wall = time.perf_counter() - started
+    return {"worlds": num_worlds, "configs": len(configs), "devices": devices, "wall_s": wall,
+            "live_steps": stats["live_steps"], "live_fraction": stats["live_steps"] / stats["slot_steps"],
+            "rate": stats["live_steps"] / wall, "peak_rss_mb": _peak_rss_mb(),
+            "reach_rate": float(results["reached"].mean())}
+
+
+def _table(rows, keys) -> str:
+    lines = ["  ".join(f"{k:>14}" for k in keys)]
+    for r in rows:
+        cells = []
+        for k in keys:
+            v = r.get(k, "")
+            cells.append(f"{v:>14.4g}" if isinstance(v, float) else f"{str(v):>14}")
+        lines.append("  ".join(cells))
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    from experiments.survey import use_all_cpu_cores
+
+    use_all_cpu_cores()
+    p = argparse.ArgumentParser(prog="orbital-bench", description=__doc__.splitlines()[0])
+    p.add_argument("--worlds", type=int, default=1000, help="worlds for NumPy and JAX (default 1000)")
+    p.add_argument("--reference-worlds", type=int, default=10, help="worlds for the plain reference")
+    p.add_argument("--modes", default="orbital,reactive")
+    p.add_argument("--slots", type=int, default=256)
+    p.add_argument("--chunk", type=int, default=4096)
+    p.add_argument("--scaling", default="", help="comma-separated world counts for the scaling table")
+    p.add_argument("--scaling-modes", default="orbital,reactive")
+    p.add_argument("--scaling-child", type=int, help=argparse.SUPPRESS)
+    p.add_argument("--out", help="write the measurements as JSON here")
+    args = p.parse_args(argv)
+    if min(args.worlds, args.reference_worlds, args.slots, args.chunk) < 1:
+        print("orbital-bench: error: counts must be at least 1", file=sys.stderr)
+        return 2
+    if args.scaling_child:
+        print(json.dumps(scaling_child(args.scaling_child, args.scaling_modes.split(","), args.slots,
+                                       args.chunk)))
+        return 0
+
+    jax, base, num_steps, configs, worlds = _setup(args.modes.split(","))
+    batch = jax.tree.map(np.asarray, worlds.generate(0, np.arange(args.worlds), "paper", 25, base))
+    make = lambda idx: jax.tree.map(lambda a: a[idx], batch)  # noqa: E731
+    devices = len(jax.local_devices())
+    rows = [bench_reference(batch, configs, min(args.reference_worlds, args.worlds))]
+    rows[-1]["peak_rss_mb"] = _peak_rss_mb()
+    rows.append(bench_numpy(batch, configs, num_steps))
+    rows[-1]["peak_rss_mb"] = _peak_rss_mb()
+    for d in sorted({1, devices}):
+        rows.append(bench_jax(make, args.worlds, configs, num_steps, d, args.slots, args.chunk))
+        rows[-1]["peak_rss_mb"] = _peak_rss_mb()
+    best = max(r["rate"] for r in rows[2:])
+    report = {
+        "device_kind": jax.devices()[0].device_kind, "backend": jax.default_backend(),
+        "jax_version": jax.__version__, "cpu_count": os.cpu_count(), "modes": args.modes,
+        "num_steps": num_steps, "rows": rows,
+        "ratio_jax_numpy": best / rows[1]["rate"], "ratio_jax_reference": best / rows[0]["rate"],
+    }
+    print(_table(rows, ["engine", "worlds", "compile_s", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))
+    print(f"JAX / NumPy: {report['ratio_jax_numpy']:.1f}x   JAX / reference: {report['ratio_jax_reference']:.0f}x"
+          f"   ({report['device_kind']}, {devices} device(s), {args.slots} slots per device)")
+    if args.scaling:
+        scaling = []
+        for n in (int(v) for v in args.scaling.split(",")):
+            cmd = [sys.executable, "-m", "experiments.bench", "--scaling-child", str(n), "--scaling-modes",
+                   args.scaling_modes, "--slots", str(args.slots), "--chunk", str(args.chunk)]
+            done = subprocess.run(cmd, capture_output=True, text=True, check=True)
+            scaling.append(json.loads(done.stdout.strip().splitlines()[-1]))
+            print(_table(scaling[-1:], ["worlds", "configs", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))
+        report["scaling"] = scaling
+    if args.out:
+        from orbital_jax.report import write_atomic
+
+        write_atomic(args.out, json.dumps(report, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
