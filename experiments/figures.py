@@ -142,15 +142,21 @@ def main(argv=None) -> int:
         print(f"orbital-figures: error: {error}", file=sys.stderr)
         return 2
 
-    for path in paper_figures(args.out, args.quick):
-        print(path, flush=True)
-    if data is not None:
-        paths = plotting.survey_plots(args.survey, dest=args.out)
-    else:
-        worlds = args.survey_worlds or (32 if args.quick else 300)
-        with tempfile.TemporaryDirectory(prefix="orbital-figures-") as folder:
-            _run_survey(folder, worlds)
-            paths = plotting.survey_plots(folder, dest=args.out)
+    dpi = plotting.DPI
+    if args.quick:
+        plotting.DPI = 80  # smaller files, still several hundred pixels a side
+    try:
+        for path in paper_figures(args.out, args.quick):
+            print(path, flush=True)
+        if data is not None:
+            paths = plotting.survey_plots(args.survey, dest=args.out)
+        else:
+            worlds = args.survey_worlds or (32 if args.quick else 300)
+            with tempfile.TemporaryDirectory(prefix="orbital-figures-") as folder:
+                _run_survey(folder, worlds)
+                paths = plotting.survey_plots(folder, dest=args.out)
+    finally:
+        plotting.DPI = dpi
     for path in paths:
         print(path, flush=True)
     return 0

@@ -211,7 +211,7 @@ def plot_collision(ax, run: Run) -> None:
     pose = np.asarray(run.trajectory.pose)[min(k, len(run.trajectory.pose) - 1), :2]
     ax.add_patch(Circle(pose, float(run.params.robot_radius), fill=False, edgecolor="red", ls=":", lw=1.4,
                         zorder=6))
-    ax.plot(*pose, marker="x", color="red", ms=8, mew=2, zorder=7)
+    ax.plot(*pose, marker="x", color="red", ms=8, mew=2, zorder=9)
 
 
 def stalled(run: Run, below: float = 0.1) -> np.ndarray:
@@ -265,10 +265,11 @@ def describe(run: Run) -> str:
 # Whole figures
 
 
-def save_figure(fig: Figure, path: str, dpi: float = DPI) -> str:
+def save_figure(fig: Figure, path: str, dpi: float | None = None) -> str:
+    """Write `fig` as PNG (at `dpi`, default the module's DPI) and release its content; returns `path`."""
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
-    fig.savefig(path, dpi=dpi)
+    fig.savefig(path, dpi=DPI if dpi is None else dpi)
     fig.clear()
     return path
 

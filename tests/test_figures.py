@@ -51,7 +51,8 @@ def test_every_figure_is_a_real_picture(gallery, name):
     rgb = image[..., :3].astype(np.float64)
     assert rgb.std() > 0.05, f"{name} looks like a flat colour (pixel std {rgb.std():.3f})"
     # more than a few colours: there is a drawing, not only a frame
-    assert len(np.unique((rgb * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 20, name
+    q = (rgb[::3, ::3] * 15).round().astype(np.int64)
+    assert len(np.unique(q[..., 0] * 256 + q[..., 1] * 16 + q[..., 2])) > 20, name
 
 
 def test_all_trajectories_share_one_compiled_program(gallery):
