@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax.numpy as jnp
 
 from .perception import clearance
@@ -10,18 +12,17 @@ from .types import Metrics, Outcome, Params, State, World
 
 
 def initial_metrics(world: World, params: Params) -> Metrics:
-    """Metrics of the start pose: its clearance, a collision or a reached target at period 0."""
-    gap = clearance(world.start, world, params)
+    """Metrics before the first period: the start may already be in the target. Its clearance is folded
+    in by the first period (or by `outcome` if no period runs)."""
     reached = safe_norm(world.start - world.target) <= world.target_radius
-    collided = gap < 0
-    zero = jnp.zeros_like(gap)
+    zero = jnp.zeros_like(world.heading)
     return Metrics(
         reached=reached,
         reach_step=jnp.where(reached, 0, -1).astype(jnp.int32),
-        collided=collided,
-        collision_step=jnp.where(collided, 0, -1).astype(jnp.int32),
-        penetration=jnp.maximum(zero, -gap),
-        min_clearance=gap,
+        collided=jnp.bool_(False),
+        collision_step=jnp.int32(-1),
+        penetration=zero,
+        min_clearance=jnp.full_like(zero, jnp.inf),
         path_length=zero,
         switches=jnp.int32(0),
         avoid_steps=jnp.int32(0),
@@ -30,20 +31,29 @@ def initial_metrics(world: World, params: Params) -> Metrics:
     )
 
 
-def update_metrics(m: Metrics, state: State, p_new, avoid, w, world: World, params: Params) -> Metrics:
-    """Fold one period (from `state` to the new position `p_new`, controller `avoid`, input `w`) in."""
-    t_new = state.t + 1
-    gap = clearance(p_new, world, params)
+def fold_clearance(m: Metrics, gap, t) -> Metrics:
+    """Fold the clearance `gap` of the pose reached after `t` periods in (SPEC §8). Every pose of a run is
+    folded once: the pose at the start of each period by that period (reusing its perceptions), the
+    final pose by `outcome`; folding the same pose twice changes nothing."""
     colliding = gap < 0
-    reached_now = safe_norm(p_new - world.target) <= world.target_radius
-    not_first = state.t > 0
-    return Metrics(
-        reached=m.reached | reached_now,
-        reach_step=jnp.where(~m.reached & reached_now, t_new, m.reach_step),
+    return dataclasses.replace(
+        m,
         collided=m.collided | colliding,
-        collision_step=jnp.where(~m.collided & colliding, t_new, m.collision_step),
+        collision_step=jnp.where(~m.collided & colliding, t, m.collision_step),
         penetration=jnp.maximum(m.penetration, jnp.where(colliding, -gap, 0.0)),
         min_clearance=jnp.minimum(m.min_clearance, gap),
+    )
+
+
+def update_metrics(m: Metrics, state: State, p_new, avoid, w, world: World, params: Params) -> Metrics:
+    """Fold the motion of one period (from `state` to the new position `p_new`, controller `avoid`,
+    input `w`) in."""
+    reached_now = safe_norm(p_new - world.target) <= world.target_radius
+    not_first = state.t > 0
+    return dataclasses.replace(
+        m,
+        reached=m.reached | reached_now,
+        reach_step=jnp.where(~m.reached & reached_now, state.t + 1, m.reach_step),
         path_length=m.path_length + safe_norm(p_new - state.pose[:2]),
         switches=m.switches + (not_first & (avoid != state.avoiding)).astype(jnp.int32),
         avoid_steps=m.avoid_steps + avoid.astype(jnp.int32),
@@ -54,7 +64,7 @@ def update_metrics(m: Metrics, state: State, p_new, avoid, w, world: World, para
 
 def outcome(state: State, world: World, params: Params) -> Outcome:
     """Per-world results of a finished rollout; times in seconds, −1 where the event did not happen."""
-    m = state.metrics
+    m = fold_clearance(state.metrics, clearance(state.pose[:2], world, params), state.t)
     dt = params.dt
     return Outcome(
         reached=m.reached,

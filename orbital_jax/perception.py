@@ -13,10 +13,14 @@ def influence_radius(world: World, params: Params):
     return params.robot_radius + world.obstacles[:, 2] + params.margin
 
 
+def clearance_from(d_ro, world: World, params: Params):
+    """min over valid obstacles of D_RO,i − R_R − R_O,i (+inf when there is none); < 0 is a collision."""
+    return jnp.min(jnp.where(world.valid, d_ro - params.robot_radius - world.obstacles[:, 2], jnp.inf))
+
+
 def clearance(p, world: World, params: Params):
-    """min over valid obstacles of |p − c_i| − R_R − R_O,i (+inf when there is none); < 0 is a collision."""
-    gap = safe_norm(p - world.obstacles[:, :2]) - params.robot_radius - world.obstacles[:, 2]
-    return jnp.min(jnp.where(world.valid, gap, jnp.inf))
+    """The clearance of position p (see `clearance_from`)."""
+    return clearance_from(safe_norm(p - world.obstacles[:, :2]), world, params)
 
 
 def perceive(p, world: World, params: Params):

@@ -8,13 +8,14 @@ ablation, which are traced flags of `Params`.
 
 from __future__ import annotations
 
+import dataclasses
 from functools import partial
 
 import jax
 import jax.numpy as jnp
 
 from . import control, orbital, perception, selection
-from .metrics import initial_metrics, outcome, update_metrics
+from .metrics import fold_clearance, initial_metrics, outcome, update_metrics
 from .types import Outcome, Params, State, Trajectory, World
 
 
@@ -47,6 +48,10 @@ def _period(state: State, world: World, params: Params):
     p, theta = state.pose[:2], state.pose[2]
 
     d_ro, d_to, d_pro, d_seg, r_infl = perception.perceive(p, world, params)
+    # The safety check of the pose the robot stands on reuses D_RO (step 12 of method.md, moved here so
+    # that no second pass over the obstacles is needed); a run stopping on collision halts right here.
+    checked = fold_clearance(state.metrics, perception.clearance_from(d_ro, world, params), state.t)
+    halt = params.stop_on_collision & checked.collided
     candidates = selection.constrained(d_ro, d_seg, r_infl, world.valid, params.orbital)
     avoid = jnp.any(candidates)
     nearness = d_ro - jnp.where(params.rule1_edge, r_infl, 0.0)
@@ -73,7 +78,7 @@ def _period(state: State, world: World, params: Params):
         direction=jnp.where(avoid, direction, zero),
         rc=jnp.where(avoid, rc, zero),
         w_prev=w,
-        metrics=update_metrics(state.metrics, state, p_new, avoid, w, world, params),
+        metrics=update_metrics(checked, state, p_new, avoid, w, world, params),
     )
     record = Trajectory(
         pose=state.pose,
@@ -87,7 +92,7 @@ def _period(state: State, world: World, params: Params):
         v=v,
         w=w,
     )
-    return new, record
+    return _select(halt, dataclasses.replace(state, metrics=checked), new), record, halt
 
 
 def _frozen_record(state: State, world: World, params: Params, record: Trajectory) -> Trajectory:
@@ -114,15 +119,15 @@ def _select(keep, old, new):
 
 def _step_with_record(state: State, world: World, params: Params):
     done = finished(state, params)
-    new, record = _period(state, world, params)
+    new, record, halt = _period(state, world, params)
     frozen = _frozen_record(state, world, params, record)
-    return _select(done, state, new), _select(done, frozen, record)
+    return _select(done, state, new), _select(done | halt, frozen, record)
 
 
 def step(state: State, world: World, params: Params) -> State:
     """One control period of one world (a finished world is returned unchanged)."""
     done = finished(state, params)
-    new, _ = _period(state, world, params)
+    new, _, _ = _period(state, world, params)
     return _select(done, state, new)
 
 

@@ -52,7 +52,11 @@ class Params:
         unknown = set(changes) - set(PARAM_NAMES)
         if unknown:
             raise ValueError(f"unknown parameter(s): {', '.join(sorted(unknown))}")
-        return dataclasses.replace(self, **changes)
+        # Python ints become floats (flags stay bools): a weakly typed int leaf would compile a second
+        # program for what is the same computation.
+        floats = {k: float(v) if isinstance(v, int) and not isinstance(v, bool) and k not in FLAG_NAMES else v
+                  for k, v in changes.items()}
+        return dataclasses.replace(self, **floats)
 
 
 PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))

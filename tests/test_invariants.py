@@ -238,8 +238,11 @@ def test_step_jit_matches_eager():
     params = P.replace(orbital=False)
     state0 = oj.init_state(w, params)
     # move it to just before the reactive activation so both controllers and a switch are exercised
+    _, traj = oj.rollout(w, params, 400, record=True)
+    first_avoid = int(np.argmax(np.asarray(traj.avoid)))
+    assert first_avoid > 4
     step = jax.jit(oj.step)
-    for _ in range(35):
+    for _ in range(first_avoid - 4):
         state0 = step(state0, w, params)
     jitted, eager = [], []
     s = state0

@@ -535,7 +535,9 @@ def test_singular_points_stay_finite(name):
         for heading in (0.0, math.pi / 2, math.pi):
             wh = dataclasses.replace(w, heading=np.float64(heading))
             state = oj.init_state(wh, params)
-            assert _all_finite(state), name
+            # min_clearance starts at +inf (the identity of min) until the first period folds one in
+            assert np.isposinf(state.metrics.min_clearance)
+            assert _all_finite(dataclasses.replace(state, metrics=dataclasses.replace(state.metrics, min_clearance=0.0))), name
             after = _three_steps(state, wh, params)
             assert int(after.t) == 3, name  # the periods were computed, not frozen
             assert _all_finite(after), (name, heading)
