@@ -21,6 +21,8 @@ import time
 
 import numpy as np
 
+from experiments._cli import Parser, UsageError
+
 
 def _peak_rss_mb() -> float:
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
@@ -41,7 +43,7 @@ def bench_reference(batch, configs, count):
     live, started = 0, time.perf_counter()
     for config in configs:
         for i in range(count):
-            world = type(batch)(*(np.asarray(getattr(batch, f))[i] for f in batch.__dataclass_fields__))
+            world = jax.tree.map(lambda a: np.asarray(a)[i], batch)
             live += reference.rollout(world, config.params).steps
     wall = time.perf_counter() - started
     return {"engine": "reference", "worlds": count, "wall_s": wall, "live_steps": live, "rate": live / wall}
@@ -108,7 +110,7 @@ def main(argv=None) -> int:
     from experiments.survey import use_all_cpu_cores
 
     use_all_cpu_cores()
-    p = argparse.ArgumentParser(prog="orbital-bench", description=__doc__.splitlines()[0])
+    p = Parser(prog="orbital-bench", description=__doc__.splitlines()[0])
     p.add_argument("--worlds", type=int, default=1000, help="worlds for NumPy and JAX (default 1000)")
     p.add_argument("--reference-worlds", type=int, default=10, help="worlds for the plain reference")
     p.add_argument("--modes", default="orbital,reactive")
@@ -118,9 +120,18 @@ def main(argv=None) -> int:
     p.add_argument("--scaling-modes", default="orbital,reactive")
     p.add_argument("--scaling-child", type=int, help=argparse.SUPPRESS)
     p.add_argument("--out", help="write the measurements as JSON here")
-    args = p.parse_args(argv)
-    if min(args.worlds, args.reference_worlds, args.slots, args.chunk) < 1:
-        print("orbital-bench: error: counts must be at least 1", file=sys.stderr)
+    try:
+        args = p.parse_args(argv)
+        if min(args.worlds, args.reference_worlds, args.slots, args.chunk) < 1:
+            raise UsageError("--worlds, --reference-worlds, --slots and --chunk must be at least 1")
+        sizes = [int(v) for v in args.scaling.split(",") if v.strip()]
+        if any(n < 1 for n in sizes):
+            raise UsageError(f"--scaling {args.scaling}: counts must be at least 1")
+    except ValueError:
+        print(f"orbital-bench: error: --scaling {args.scaling}: expected comma-separated integers", file=sys.stderr)
+        return 2
+    except UsageError as error:
+        print(f"orbital-bench: error: {error}", file=sys.stderr)
         return 2
     if args.scaling_child:
         print(json.dumps(scaling_child(args.scaling_child, args.scaling_modes.split(","), args.slots,
@@ -148,9 +159,9 @@ def main(argv=None) -> int:
     print(_table(rows, ["engine", "worlds", "compile_s", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))
     print(f"JAX / NumPy: {report['ratio_jax_numpy']:.1f}x   JAX / reference: {report['ratio_jax_reference']:.0f}x"
           f"   ({report['device_kind']}, {devices} device(s), {args.slots} slots per device)")
-    if args.scaling:
+    if sizes:
         scaling = []
-        for n in (int(v) for v in args.scaling.split(",")):
+        for n in sizes:
             cmd = [sys.executable, "-m", "experiments.bench", "--scaling-child", str(n), "--scaling-modes",
                    args.scaling_modes, "--slots", str(args.slots), "--chunk", str(args.chunk)]
             done = subprocess.run(cmd, capture_output=True, text=True, check=True)

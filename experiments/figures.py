@@ -15,18 +15,11 @@ import os
 import sys
 import tempfile
 
-
-class UsageError(Exception):
-    """A bad flag or input folder: reported as one line, exit status 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line instead of argparse's usage block
-        raise UsageError(message)
+from experiments._cli import Parser, UsageError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="orbital-figures", description=__doc__.splitlines()[0])
+    p = Parser(prog="orbital-figures", description=__doc__.splitlines()[0])
     p.add_argument("--out", default=os.path.join("docs", "figures"), help="output folder (default docs/figures)")
     p.add_argument("--survey", metavar="DIR",
                    help="plot this survey folder (summary.json, runs.csv, failures.json) instead of running one")

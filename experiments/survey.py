@@ -16,18 +16,11 @@ import time
 
 import numpy as np
 
-
-class UsageError(Exception):
-    """A bad flag or input file: reported as one line, exit status 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line instead of argparse's usage block
-        raise UsageError(message)
+from experiments._cli import Parser, UsageError
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="orbital-survey", description=__doc__.splitlines()[0])
+    p = Parser(prog="orbital-survey", description=__doc__.splitlines()[0])
     p.add_argument("--worlds", type=int, default=1000, help="number of random worlds (default 1000)")
     p.add_argument("--obstacles", type=int, default=25, help="obstacles per world (default 25)")
     p.add_argument("--family", default="paper", help="paper, sparse, dense or u-trap (default paper)")
@@ -167,6 +160,8 @@ def _summary(configs, results, fig11_gain, args, base, wall, num_worlds) -> dict
 
 
 def _failures(configs, results, world_chunk, num_worlds, base) -> str:
+    import jax
+
     from orbital_jax.stats import failure_type
     from orbital_jax.worldfile import dumps, world_to_json
 
@@ -177,7 +172,7 @@ def _failures(configs, results, world_chunk, num_worlds, base) -> str:
         part = ids[start:start + 1024]
         batch = world_chunk(part)
         for j, i in enumerate(part):
-            world = type(batch)(*(np.asarray(getattr(batch, f))[j] for f in batch.__dataclass_fields__))
+            world = jax.tree.map(lambda a: np.asarray(a)[j], batch)
             meta = {"world": int(i), "failures": {
                 _config_name(cfg): failure_type(results["reached"][c, i], results["collided"][c, i],
                                                 results["switches"][c, i])

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import os
 
+import jax
 import numpy as np
 import pytest
 
@@ -173,7 +174,7 @@ def test_bad_world_file_params_are_rejected(tmp_path, capsys):
 
 def test_world_file_writer_output_is_accepted(tmp_path):
     batch = worlds.generate(1, np.arange(2), "u-trap")
-    one = type(batch)(*(np.asarray(getattr(batch, f))[0] for f in batch.__dataclass_fields__))
+    one = jax.tree.map(lambda a: np.asarray(a)[0], batch)
     path = tmp_path / "one.json"
     path.write_text(dumps(Params(), [world_to_json(one, {"note": "x"})]))
     status = cli.main(["--worlds-file", str(path), "--out", str(tmp_path / "o"), *FAST])
