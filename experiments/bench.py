@@ -38,6 +38,8 @@ def _setup(modes):
 
 
 def bench_reference(batch, configs, count):
+    import jax
+
     from orbital_jax import reference
 
     live, started = 0, time.perf_counter()
