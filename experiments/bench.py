@@ -25,6 +25,15 @@ from experiments._cli import Parser, UsageError
 
 
 def _peak_rss_mb() -> float:
+    """Peak resident memory of this process. Linux's VmHWM belongs to the address space, so a child
+    started by `exec` gets its own; ru_maxrss (the fallback) would carry the parent's peak over."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0  # kB
+    except OSError:
+        pass
     return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
 
 
