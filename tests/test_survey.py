@@ -36,18 +36,13 @@ def test_same_seed_gives_byte_identical_runs_csv(tmp_path):
 
 
 def test_chunk_size_does_not_change_per_world_results():
-    """Every field is identical, but the running minimum clearance, which XLA's code generation for
-    different batch shapes can move in its last bit (seen in float32 and float64 alike)."""
     base = Params(t_max=100.0)
     configs = survey.make_configs(base, ["orbital", "reactive"])
     make = lambda idx: worlds.generate(3, idx, "paper", 25, base)  # noqa: E731
     small = survey.run(make, 30, configs, num_steps_for(base), chunk=7, progress=False)
     large = survey.run(make, 30, configs, num_steps_for(base), chunk=64, progress=False)
     for name in small:
-        if name == "min_clearance":
-            np.testing.assert_allclose(small[name], large[name], rtol=0, atol=1e-6, err_msg=name)
-        else:
-            np.testing.assert_array_equal(small[name], large[name], err_msg=name)
+        np.testing.assert_array_equal(small[name], large[name], err_msg=name)
 
 
 def test_survey_compiles_once_for_repeated_calls_with_the_same_shapes():
