@@ -11,6 +11,7 @@ chunks (the last one padded, its padding dropped), so one compiled program serve
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 from functools import partial
 from typing import Callable, Mapping, Sequence
@@ -18,6 +19,7 @@ from typing import Callable, Mapping, Sequence
 import jax
 import jax.numpy as jnp
 import numpy as np
+from jax.sharding import PartitionSpec as P
 from tqdm.auto import tqdm
 
 from .metrics import outcome
@@ -136,6 +138,23 @@ def _pad(batch: World, size: int) -> World:
     return jax.tree.map(lambda a: np.concatenate([a, np.repeat(a[-1:], missing, axis=0)]), batch)
 
 
+@functools.lru_cache(maxsize=None)
+def _sharded_chunk(devices: int, num_steps: int, slots: int):
+    """`evaluate_chunk` on `devices` devices at once: the chunk's worlds are split into one queue per
+    device along a 1-D mesh (`shard_map`), each device running its own loop with no communication."""
+    mesh = jax.make_mesh((devices,), ("worlds",), axis_types=(jax.sharding.AxisType.Auto,),
+                         devices=jax.local_devices()[:devices])
+
+    def per_device(worlds, params, num_valid):
+        out, iterations = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots)
+        return jax.tree.map(lambda a: a[None], out), iterations[None]
+
+    spec = P("worlds")
+    # check_vma=False: the queue loop starts from constants (replicated) and carries per-device values.
+    return jax.jit(jax.shard_map(per_device, mesh=mesh, in_specs=(spec, P(), spec), out_specs=(spec, spec),
+                                 check_vma=False))
+
+
 def run(
     world_chunk: Callable[[np.ndarray], World],
     num_worlds: int,
@@ -150,12 +169,11 @@ def run(
 ) -> dict[str, np.ndarray]:
     """Evaluate `num_worlds` worlds (built chunk by chunk by `world_chunk(indices)`) under every config.
 
-    Each chunk is split over `devices` devices, each serving its part of the chunk with `slots` jobs side
-    by side: one program per device, dispatched asynchronously so that the devices (on a CPU, host
-    devices, one per core) run at once. (A `shard_map` over a device mesh gives the same results, but
-    XLA's CPU backend ran its partitions one after the other: 1.25 cores busy instead of 2.) Small slot
-    counts keep a step's working set in cache, and chunks of about 1024 worlds keep a chunk's worlds
-    and result buffers in it too (measured on 2 cores: chunk 1024 twice as fast as 2048 or 4096). Only the per-world outcomes are kept: memory is bounded
+    Each chunk is sharded over `devices` devices along the world axis (`shard_map` over a 1-D mesh; on a
+    CPU, host devices, one per core), each device serving its part with `slots` jobs side by side. Small
+    slot counts keep a step's working set in cache, and chunks of about 1024 worlds keep a chunk's worlds
+    and result buffers there too (on 2 cores, chunks of 2048 or 4096 ran at half the speed and kept
+    only one core busy). Only the per-world outcomes are kept: memory is bounded
     by the chunk, whatever `num_worlds`.
     Returns the Outcome fields as numpy arrays (len(configs), num_worlds); `stats`, if given, receives
     the computed slot-steps and the live world-steps.
@@ -164,10 +182,10 @@ def run(
         raise ValueError(f"chunk and slots must be at least 1, got {chunk} and {slots}")
     if not 1 <= devices <= len(jax.local_devices()):
         raise ValueError(f"--devices {devices}: this process has {len(jax.local_devices())} device(s)")
-    targets = jax.local_devices()[:devices]
-    params = [jax.device_put(stack_params(configs, dtype), d) for d in targets]
+    params = jax.tree.map(jnp.asarray, stack_params(configs, dtype))
     part = -(-chunk // devices)  # worlds per device and chunk
     width = min(slots, part * len(configs))
+    evaluate = _sharded_chunk(devices, num_steps, width)
 
     results = {name: [] for name in OUTCOME_NAMES}
     bar = tqdm(total=num_worlds, unit="world", disable=not progress, desc="survey")
@@ -175,14 +193,11 @@ def run(
         indices = np.arange(first, min(first + chunk, num_worlds))
         batch = jax.tree.map(np.asarray, world_chunk(indices))
         batch = _pad(jax.tree.map(lambda a: a.astype(dtype) if a.dtype.kind == "f" else a, batch), part * devices)
-        num_valid = np.clip(len(indices) - part * np.arange(devices), 0, part)
-        pending = [
-            evaluate_chunk(jax.device_put(jax.tree.map(lambda a: a[d * part:(d + 1) * part], batch), target),
-                           params[d], int(num_valid[d]), num_steps, width)
-            for d, target in enumerate(targets)
-        ]
-        parts, iterations = zip(*jax.device_get(pending))
-        out = {n: np.concatenate([np.asarray(getattr(o, n)) for o in parts], axis=1)[:, : len(indices)]
+        split = jax.tree.map(lambda a: a.reshape((devices, part) + a.shape[1:]), batch)
+        num_valid = np.clip(len(indices) - part * np.arange(devices), 0, part).astype(np.int32)
+        out, iterations = jax.device_get(evaluate(split, params, num_valid))
+        # (devices, configs, part) -> (configs, worlds of the chunk)
+        out = {n: np.moveaxis(np.asarray(getattr(out, n)), 0, 1).reshape(len(configs), -1)[:, : len(indices)]
                for n in OUTCOME_NAMES}
         if stats is not None:
             stats["slot_steps"] = stats.get("slot_steps", 0) + int(np.sum(iterations)) * width
