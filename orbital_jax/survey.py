@@ -79,6 +79,11 @@ def _gather(tree, index):
     return jax.tree.map(lambda a: a[index], tree)
 
 
+def _rows(mask, like):
+    """A per-slot mask shaped to broadcast against the slot-major array `like`."""
+    return mask.reshape((-1,) + (1,) * (like.ndim - 1))
+
+
 REFILL_EVERY = 4  # periods between two refills: the refill costs about half a step, a finished job waits < 4
 
 
@@ -110,7 +115,11 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     def body(carry):
         states, job, next_job, results, iterations = carry
         world, p = inputs(job)
-        states = jax.lax.fori_loop(0, REFILL_EVERY, lambda _, s: advance(s, world, p), states)
+        def period(_, s):  # a job stops at num_steps even inside a block of REFILL_EVERY periods
+            stepped = advance(s, world, p)
+            return jax.tree.map(lambda a, b: jnp.where(_rows(s.t < num_steps, a), a, b), stepped, s)
+
+        states = jax.lax.fori_loop(0, REFILL_EVERY, period, states)
         handing_in = (job >= 0) & (done(states, p) | (states.t >= num_steps))
         slot_of = jnp.where(handing_in, job, jobs)  # out of range: dropped
         results = jax.tree.map(lambda r, o: r.at[slot_of].set(o, mode="drop"), results,
@@ -119,8 +128,7 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
         refill = handing_in & (new_job < live_jobs)
         job = jnp.where(handing_in, jnp.where(refill, new_job, -1), job)
         fresh = init(*inputs(job))
-        states = jax.tree.map(lambda a, b: jnp.where(refill.reshape((-1,) + (1,) * (a.ndim - 1)), a, b),
-                              fresh, states)
+        states = jax.tree.map(lambda a, b: jnp.where(_rows(refill, a), a, b), fresh, states)
         return states, job, next_job + jnp.sum(handing_in), results, iterations + REFILL_EVERY
 
     carry = (states, job, jnp.minimum(slots, live_jobs).astype(jnp.int32), blank, jnp.int32(0))

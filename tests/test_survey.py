@@ -174,3 +174,12 @@ def test_world_file_writer_output_is_accepted(tmp_path):
     path.write_text(dumps(Params(), [world_to_json(one, {"note": "x"})]))
     status = cli.main(["--worlds-file", str(path), "--out", str(tmp_path / "o"), *FAST])
     assert status == 0 and os.path.exists(tmp_path / "o" / "failures.json")
+
+
+def test_num_steps_shorter_than_t_max_stops_every_world_there():
+    """Worlds advance in blocks between refills; none may run past num_steps inside a block."""
+    base = Params()
+    configs = survey.make_configs(base, ["orbital"])
+    make = lambda idx: worlds.generate(0, idx, "paper", 25, base)  # noqa: E731
+    r = survey.run(make, 6, configs, 37, chunk=6, progress=False)
+    assert (r["steps"] == 37).all() and not r["reached"].any()
