@@ -181,8 +181,9 @@ def _failures(configs, results, world_chunk, num_worlds, base) -> str:
     return dumps(base, worlds_out)
 
 
-def _fig11_gain(configs, base, num_steps, chunk, dtype):
-    """Orbital vs reactive on the fig. 11 world (reuses the compiled chunk program: same shapes)."""
+def _fig11_gain(configs, base, num_steps, args, dtype):
+    """Orbital vs reactive on the fig. 11 world. With the same chunk, slots and devices as the survey
+    (the padding of a chunk is not run), the default run reuses the survey's compiled program."""
     from orbital_jax import scenarios, stack_worlds
     from orbital_jax.survey import make_configs, run, slicer
 
@@ -191,7 +192,8 @@ def _fig11_gain(configs, base, num_steps, chunk, dtype):
         return None
     pair = make_configs(base, ["orbital", "reactive"])
     world = stack_worlds([scenarios.fig11(base)])
-    r = run(slicer(world), 1, pair, num_steps, chunk=1, dtype=dtype, progress=False)
+    r = run(slicer(world), 1, pair, num_steps, chunk=args.chunk, dtype=dtype, progress=False,
+            slots=args.slots, devices=args.devices)
     if not r["reached"].all():
         return None
     return float(1 - r["time_to_target"][0, 0] / r["time_to_target"][1, 0])
@@ -276,7 +278,7 @@ def main(argv=None) -> int:
     wall = time.perf_counter() - started
     if jax.process_index() != 0:
         return 0  # process 0 writes the merged outputs
-    fig11 = None if args.worlds_file else _fig11_gain(configs, base, num_steps, 1, dtype)
+    fig11 = None if args.worlds_file else _fig11_gain(configs, base, num_steps, args, dtype)
     summary = _summary(configs, results, fig11, args, base, wall, num_worlds)
     summary["run"]["live_fraction"] = load["live_steps"] / max(load["slot_steps"], 1)
     summary["run"]["processes"] = jax.process_count()
