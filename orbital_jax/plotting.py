@@ -30,6 +30,7 @@ from matplotlib.patches import Circle, FancyArrowPatch, Patch
 
 from . import control, orbital
 from .perception import influence_radius
+from .report import NUMBER_COLUMNS, OUTCOME_COLUMNS
 from .simulate import rollout
 from .types import Outcome, Params, Trajectory, World, make_world, num_steps_for, stack_worlds
 
@@ -576,9 +577,7 @@ def parse_failures(text: str, source: str = "failures.json") -> tuple:
     return raw, params, worlds
 
 
-_FIXED_COLUMNS = {"world", "mode", "reached", "collided", "timed_out", "success", "time_to_target",
-                  "collision_time", "path_length", "min_clearance", "switches", "time_avoiding",
-                  "final_distance", "abs_w", "abs_dw", "penetration", "steps"}
+_FIXED_COLUMNS = {"world", "mode", *OUTCOME_COLUMNS, *NUMBER_COLUMNS}
 
 
 def _sweep_columns(rows: list[dict]) -> list[str]:
