@@ -2,7 +2,7 @@
 
 - attraction to the target: position control of the point P_t = (l1, 0), eqs. 2–4;
 - obstacle avoidance: orientation control along a limit cycle, eqs. 5–11, with θ̇_d exact (forward-mode
-  derivative of the heading field along the robot's motion, not an ODE);
+  derivative of the limit-cycle field along the robot's motion, not an ODE);
 - saturation of (v, w) that keeps their ratio (SPEC §4).
 """
 
@@ -11,7 +11,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .safe import safe_divide, safe_norm, wrap_angle
+from .safe import safe_divide, safe_norm
 
 CLOCKWISE = 1.0
 COUNTER_CLOCKWISE = -1.0
@@ -34,20 +34,32 @@ def desired_heading(rel, rc, direction):
     return jnp.where(nonzero, jnp.arctan2(f_safe[1], f_safe[0]), 0.0)
 
 
-def avoidance_law(rel, theta, rc, direction, params):
+def heading_vector(theta):
+    """h = (cos θ, sin θ): the robot's heading as a unit vector, formed once per period for both laws."""
+    return jnp.stack([jnp.cos(theta), jnp.sin(theta)])
+
+
+def avoidance_law(rel, heading, rc, direction, params):
     """Eqs. 7–9: v = nominal speed, w = θ̇_d + K_p θ_e. Returns (v, w, θ_e).
-    θ̇_d is dθ_d/dt along ṗ = v (cos θ, sin θ) with R_c held fixed, computed with `jax.jvp`."""
-    velocity = params.speed * jnp.stack([jnp.cos(theta), jnp.sin(theta)])
-    theta_d, theta_d_dot = jax.jvp(lambda r: desired_heading(r, rc, direction), (rel,), (velocity,))
-    theta_e = wrap_angle(theta_d - theta)
+
+    θ_d = atan2(ẏ_s, ẋ_s) (eq. 7) is not formed: θ_e = θ_d − θ wrapped to (−π, π] is the angle from the
+    heading h = (cos θ, sin θ) (`heading_vector`) to the field f, atan2(h × f, h · f), and θ̇_d = (f × ḟ) / |f|², where ḟ is the
+    derivative of f along ṗ = v h with R_c held fixed (`jax.jvp`, exact). One arctangent instead of three,
+    and no sine or cosine beyond θ's. At f = 0 (the obstacle centre) θ_d = 0 and θ̇_d = 0, as in
+    `desired_heading`."""
+    f, f_dot = jax.jvp(lambda r: limit_cycle(r, rc, direction), (rel,), (params.speed * heading,))
+    norm2 = jnp.dot(f, f)
+    f = jnp.where(norm2 > 0, f, jnp.array([1.0, 0.0], f.dtype))
+    theta_e = jnp.arctan2(heading[0] * f[1] - heading[1] * f[0], jnp.dot(heading, f))
+    theta_d_dot = safe_divide(f[0] * f_dot[1] - f[1] * f_dot[0], norm2)
     return params.speed, theta_d_dot + params.k_p * theta_e, theta_e
 
 
-def attraction_law(p, theta, target, params):
+def attraction_law(p, heading, target, params):
     """Eqs. 2–3: [v, w]ᵀ = −K M⁻¹ e with e = P_t − T and P_t = p + l1 (cos θ, sin θ). Returns (v, w, V1),
     V1 = ½ |e|² (eq. 4)."""
-    c, s = jnp.cos(theta), jnp.sin(theta)
-    e = p + params.l1 * jnp.stack([c, s]) - target
+    c, s = heading[0], heading[1]
+    e = p + params.l1 * heading - target
     v = -params.k * (c * e[0] + s * e[1])
     w = -params.k * (-s * e[0] + c * e[1]) / params.l1
     return v, w, 0.5 * jnp.dot(e, e)

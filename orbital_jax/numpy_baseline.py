@@ -203,8 +203,11 @@ def _period(s: dict, c: dict, p: Params) -> dict:
     ckx, cky = c["cx"][k, cols], c["cy"][k, cols]
 
     # Step 4: obstacle frame (eq. 12).
-    alpha = np.arctan2(ty - cky, tx - ckx)
-    ca, sa = np.cos(alpha), np.sin(alpha)
+    # cos α, sin α of α = atan2(T − c) as (T − c) / |T − c|, as the JAX code does (α = 0 when T = c).
+    ax, ay = tx - ckx, ty - cky
+    a_len = _norm(ax, ay)
+    ca = np.where(a_len > 0, _safe_div(ax, a_len), 1.0)
+    sa = _safe_div(ay, a_len)
     xs, ys = x - ckx, y - cky  # also the limit-cycle coordinates of step 7
     x_o = ca * xs + sa * ys
     y_o = -sa * xs + ca * ys
@@ -228,9 +231,11 @@ def _period(s: dict, c: dict, p: Params) -> dict:
     dfx = (sq - 2.0 * xs * xs) * dxs + (direction - 2.0 * xs * ys) * dys
     dfy = (-direction - 2.0 * xs * ys) * dxs + (sq - 2.0 * ys * ys) * dys
     theta_d_dot = _safe_div(fx * dfy - fy * dfx, norm2)
-    theta_d = np.arctan2(fy, fx)  # atan2(0, 0) = 0: θ_d = 0 on the obstacle centre, as method.md says
-    err = theta_d - th
-    theta_e = np.arctan2(np.sin(err), np.cos(err))
+    # θ_e = wrap(θ_d − θ) as the angle from the heading to f, atan2(h × f, h · f), as the JAX code does;
+    # f = 0 (the obstacle centre) stands for θ_d = 0, i.e. f = (1, 0).
+    zero_f = norm2 == 0
+    fxs, fys = np.where(zero_f, 1.0, fx), np.where(zero_f, 0.0, fy)
+    theta_e = np.arctan2(cos_th * fys - sin_th * fxs, cos_th * fxs + sin_th * fys)
     w_av = theta_d_dot + p.k_p * theta_e
 
     # Step 8: attraction to the target (eqs. 2-3).

@@ -6,14 +6,17 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from .control import CLOCKWISE, COUNTER_CLOCKWISE
+from .safe import safe_divide, safe_norm
 
 
 def obstacle_frame(p, centre, target):
     """Eq. 12: robot coordinates (x_O, y_O) in the frame with origin at the obstacle centre, X_O toward the
     target and Y_O by the trigonometric convention. x_O ≤ 0: attractive phase; y_O ≥ 0: clockwise."""
+    # cos α, sin α of α = atan2(axis) as axis / |axis| (no trigonometric call); α = 0 when T is the centre.
     axis = target - centre
-    alpha = jnp.arctan2(axis[1], axis[0])
-    ca, sa = jnp.cos(alpha), jnp.sin(alpha)
+    length = safe_norm(axis)
+    ca = jnp.where(length > 0, safe_divide(axis[0], length), 1.0)
+    sa = safe_divide(axis[1], length)
     rel = p - centre
     return ca * rel[0] + sa * rel[1], -sa * rel[0] + ca * rel[1]
 

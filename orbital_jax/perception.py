@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
-from .safe import safe_divide, safe_norm
+from .safe import safe_divide, safe_hypot, safe_norm
 from .types import Params, World
 
 
@@ -25,15 +25,15 @@ def clearance(p, world: World, params: Params):
 
 def perceive(p, world: World, params: Params):
     """Per-obstacle (N,) perceptions: d_ro, d_to, d_pro (to the line (l)), d_seg (to the segment [p, T])
-    and r_infl. At p = T the line is undefined: d_pro falls back to d_ro and the segment is the point p."""
-    c = world.obstacles[:, :2]
-    u = world.target - p
-    rel = c - p
-    length2 = jnp.dot(u, u)
-    d_ro = safe_norm(rel)
-    d_to = safe_norm(world.target - c)
-    cross = jnp.abs(u[0] * rel[:, 1] - u[1] * rel[:, 0])
-    d_pro = safe_divide(cross, jnp.sqrt(length2), fallback=d_ro)
-    lam = jnp.clip(safe_divide(rel @ u, length2), 0.0, 1.0)
-    d_seg = safe_norm(rel - lam[:, None] * u)
+    and r_infl. At p = T the line is undefined: d_pro falls back to d_ro and the segment is the point p.
+    Written on x and y components separately, so that each quantity is one (N,) array."""
+    cx, cy = world.obstacles[:, 0], world.obstacles[:, 1]
+    ux, uy = world.target[0] - p[0], world.target[1] - p[1]  # u = T − p
+    rx, ry = cx - p[0], cy - p[1]  # centre relative to the robot
+    length2 = ux * ux + uy * uy
+    d_ro = safe_hypot(rx, ry)
+    d_to = safe_hypot(world.target[0] - cx, world.target[1] - cy)
+    d_pro = safe_divide(jnp.abs(ux * ry - uy * rx), jnp.sqrt(length2), fallback=d_ro)
+    lam = jnp.clip(safe_divide(rx * ux + ry * uy, length2), 0.0, 1.0)
+    d_seg = safe_hypot(rx - lam * ux, ry - lam * uy)
     return d_ro, d_to, d_pro, d_seg, influence_radius(world, params)

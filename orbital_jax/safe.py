@@ -12,12 +12,16 @@ def safe_norm(v, axis=-1):
     return jnp.where(nonzero, jnp.sqrt(jnp.where(nonzero, sq, 1.0)), 0.0)
 
 
+def safe_hypot(x, y):
+    """sqrt(x² + y²) elementwise, 0 (with zero derivative) at x = y = 0: `safe_norm` on separate
+    components, for per-obstacle arrays (a trailing axis of length 2 would not vectorise)."""
+    sq = x * x + y * y
+    nonzero = sq > 0
+    return jnp.where(nonzero, jnp.sqrt(jnp.where(nonzero, sq, 1.0)), 0.0)
+
+
 def safe_divide(num, den, fallback=0.0):
     """num / den, `fallback` where den = 0."""
     nonzero = den != 0
     return jnp.where(nonzero, num / jnp.where(nonzero, den, 1.0), fallback)
 
-
-def wrap_angle(a):
-    """Angle wrapped to (−π, π] (used for the heading error θ_e of eq. 8)."""
-    return jnp.arctan2(jnp.sin(a), jnp.cos(a))

@@ -53,9 +53,8 @@ def _period(state: State, world: World, params: Params):
     checked = fold_clearance(state.metrics, perception.clearance_from(d_ro, world, params), state.t)
     halt = params.stop_on_collision & checked.collided
     candidates = selection.constrained(d_ro, d_seg, r_infl, world.valid, params.orbital)
-    avoid = jnp.any(candidates)
     nearness = d_ro - jnp.where(params.rule1_edge, r_infl, 0.0)
-    k = selection.rule1(candidates, nearness, d_pro, d_to).astype(jnp.int32)
+    k, avoid = selection.rule1(candidates, nearness, d_pro, d_to)
     centre = world.obstacles[k, :2]
 
     x_o, y_o = orbital.obstacle_frame(p, centre, world.target)
@@ -63,12 +62,17 @@ def _period(state: State, world: World, params: Params):
     same_obstacle = state.avoiding & (state.obstacle == k)
     rc = orbital.limit_cycle_radius(x_o, r_infl[k], same_obstacle, state.rc, params)
 
-    v_av, w_av, theta_e = control.avoidance_law(p - centre, theta, rc, direction, params)
-    v_at, w_at, v1 = control.attraction_law(p, theta, world.target, params)
-    v, w = control.saturate(jnp.where(avoid, v_av, v_at), jnp.where(avoid, w_av, w_at), params)
+    # One sine and cosine of θ per period, materialised: XLA would otherwise recompute them in every
+    # fusion that reads them (ten per period, the largest cost of a step on a CPU).
+    heading = jax.lax.optimization_barrier(control.heading_vector(theta))
+    v_av, w_av, theta_e = control.avoidance_law(p - centre, heading, rc, direction, params)
+    v_at, w_at, v1 = control.attraction_law(p, heading, world.target, params)
+    # (v, w) feed every field of the new state: materialise them once rather than in each field's fusion.
+    v, w = jax.lax.optimization_barrier(
+        control.saturate(jnp.where(avoid, v_av, v_at), jnp.where(avoid, w_av, w_at), params))
 
     dt = params.dt
-    p_new = p + v * dt * jnp.stack([jnp.cos(theta), jnp.sin(theta)])
+    p_new = p + v * dt * heading
     zero = jnp.zeros_like(rc)
     new = State(
         pose=jnp.concatenate([p_new, (theta + w * dt)[None]]),
@@ -98,7 +102,7 @@ def _period(state: State, world: World, params: Params):
 def _frozen_record(state: State, world: World, params: Params, record: Trajectory) -> Trajectory:
     """What a finished world records: its frozen pose and no controller."""
     zero = jnp.zeros_like(record.rc)
-    _, _, v1 = control.attraction_law(state.pose[:2], state.pose[2], world.target, params)
+    _, _, v1 = control.attraction_law(state.pose[:2], control.heading_vector(state.pose[2]), world.target, params)
     return Trajectory(
         pose=state.pose,
         alive=jnp.bool_(False),

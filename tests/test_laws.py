@@ -115,7 +115,7 @@ def test_theta_d_dot_matches_central_finite_difference():
             theta = float(rng.uniform(-math.pi, math.pi))
             rc = float(rng.uniform(0.5, 2.5))
             direction = float(rng.choice([CLOCKWISE, COUNTER_CLOCKWISE]))
-            v, w, _ = control.avoidance_law(jnp.asarray(rel), theta, rc, direction, params)
+            v, w, _ = control.avoidance_law(jnp.asarray(rel), control.heading_vector(theta), rc, direction, params)
             assert float(v) == pytest.approx(0.7)
             vel = 0.7 * np.array([math.cos(theta), math.sin(theta)])
             h = 1e-6
@@ -142,8 +142,9 @@ def test_avoidance_law_heading_feedback():
         rel = jnp.array([1.3, -0.4])
         theta_d = float(control.desired_heading(rel, 1.8, CLOCKWISE))
         for theta in (theta_d + 0.3, theta_d - 0.3, theta_d + 2 * math.pi + 0.3, theta_d + 3.0):
-            _, w0, e0 = control.avoidance_law(rel, theta, 1.8, CLOCKWISE, oj.Params(k_p=0.0))
-            _, w1, e1 = control.avoidance_law(rel, theta, 1.8, CLOCKWISE, oj.Params(k_p=15.0))
+            h = control.heading_vector(jnp.float64(theta))
+            _, w0, e0 = control.avoidance_law(rel, h, 1.8, CLOCKWISE, oj.Params(k_p=0.0))
+            _, w1, e1 = control.avoidance_law(rel, h, 1.8, CLOCKWISE, oj.Params(k_p=15.0))
             expected_e = math.remainder(theta_d - theta, 2 * math.pi)
             assert float(e1) == pytest.approx(expected_e, abs=1e-12)
             assert -math.pi < float(e1) <= math.pi
@@ -296,7 +297,7 @@ def test_rule1_exact_ties_selection(case):
             assert list(np.asarray(cand)) == [False, True, True]
             for edge in (True, False):
                 nearness = d_ro - (r_infl if edge else 0.0)
-                k = int(selection.rule1(cand, nearness, d_pro, d_to))
+                k = int(selection.rule1(cand, nearness, d_pro, d_to)[0])
                 expected = 1 if winner is None else (1 if first == winner else 2)
                 assert k == expected, (case, first, second, orb, edge)
 
@@ -318,14 +319,18 @@ def test_rule1_key_precedence_and_candidates():
     cand = jnp.array([True, True, True, False])
     # the nearest candidate wins even when another has a smaller D_PRO and D_TO
     assert int(selection.rule1(cand, jnp.array([1.0, 0.9, 1.2, 0.1]), jnp.array([0.1, 5.0, 0.1, 0.0]),
-                               jnp.array([0.1, 5.0, 0.1, 0.0]))) == 1
+                               jnp.array([0.1, 5.0, 0.1, 0.0]))[0]) == 1
     # a tie on nearness goes to D_PRO even if D_TO says otherwise
     assert int(selection.rule1(cand, jnp.array([1.0, 1.0, 1.2, 0.1]), jnp.array([2.0, 1.0, 0.5, 0.0]),
-                               jnp.array([0.1, 5.0, 0.1, 0.0]))) == 1
+                               jnp.array([0.1, 5.0, 0.1, 0.0]))[0]) == 1
     # a non-candidate is never chosen; no candidate at all gives 0
-    assert int(selection.rule1(jnp.array([False, False, True, False]), jnp.zeros(4), jnp.zeros(4),
-                               jnp.zeros(4))) == 2
-    assert int(selection.rule1(jnp.zeros(4, bool), jnp.arange(4.0), jnp.zeros(4), jnp.zeros(4))) == 0
+    k, found = selection.rule1(jnp.array([False, False, True, False]), jnp.zeros(4), jnp.zeros(4), jnp.zeros(4))
+    assert int(k) == 2 and bool(found)
+    k, found = selection.rule1(jnp.zeros(4, bool), jnp.arange(4.0), jnp.zeros(4), jnp.zeros(4))
+    assert int(k) == 0 and not bool(found)
+    # an exact tie on every key goes to the lowest index
+    k, found = selection.rule1(cand, jnp.array([1.0, 0.5, 0.5, 0.1]), jnp.ones(4), jnp.ones(4))
+    assert int(k) == 1 and bool(found)
 
 
 def test_rule1_edge_ranks_by_distance_to_the_circle_of_influence():
