@@ -125,7 +125,7 @@ def main(argv=None) -> int:
     p.add_argument("--worlds", type=int, default=1000, help="worlds for NumPy and JAX (default 1000)")
     p.add_argument("--reference-worlds", type=int, default=10, help="worlds for the plain reference")
     p.add_argument("--modes", default="orbital,reactive")
-    p.add_argument("--slots", type=int, default=32)
+    p.add_argument("--slots", type=int, default=64)
     p.add_argument("--chunk", type=int, default=1024)
     p.add_argument("--scaling", default="", help="comma-separated world counts for the scaling table")
     p.add_argument("--scaling-modes", default="orbital,reactive")

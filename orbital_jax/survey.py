@@ -171,17 +171,17 @@ def run(
     chunk: int = 1024,
     dtype=np.float32,
     progress: bool = True,
-    slots: int = 32,
+    slots: int = 64,
     devices: int = 1,
     stats: dict | None = None,
 ) -> dict[str, np.ndarray]:
     """Evaluate `num_worlds` worlds (built chunk by chunk by `world_chunk(indices)`) under every config.
 
     Each chunk is sharded over `devices` devices along the world axis (`shard_map` over a 1-D mesh; on a
-    CPU, host devices, one per core), each device serving its part with `slots` jobs side by side. Small
-    slot counts keep a step's working set in cache, and chunks of about 1024 worlds keep a chunk's worlds
-    and result buffers there too (on 2 cores, chunks of 2048 or 4096 ran at half the speed and kept
-    only one core busy). Only the per-world outcomes are kept: memory is bounded
+    CPU, host devices, one per core), each device serving its part with `slots` jobs side by side. On a
+    CPU a step launches about fifty small kernels whatever the slot count, so more slots spread that cost,
+    until the step's working set leaves the cache: 64 slots and chunks of 1024 worlds were fastest on
+    2 cores (docs/benchmarks.md: 32 slots 17 % slower, 2048-world chunks 50 % slower). Only the per-world outcomes are kept: memory is bounded
     by the chunk, whatever `num_worlds`.
     Returns the Outcome fields as numpy arrays (len(configs), num_worlds); `stats`, if given, receives
     the computed slot-steps and the live world-steps.
