@@ -6,7 +6,9 @@ the streamed survey to 10^6 worlds, each size in a fresh process so that its pea
     orbital-bench --scaling 1000,10000,100000,1000000 --scaling-modes orbital
 
 Rates are live world-steps per second: periods of worlds not yet finished, whatever the engine computed
-besides. Compile time is the first call's time less a second, identical call's.
+besides. Each engine is timed `--repeat` times and the best run is reported (all are in the JSON): on a
+shared machine the slower runs also measure the neighbours. Compile time is the first call's time less
+the first timed call's.
 """
 
 from __future__ import annotations
@@ -46,46 +48,67 @@ def _setup(modes):
     return jax, base, num_steps_for(base), survey.make_configs(base, modes), worlds
 
 
-def bench_reference(batch, configs, count):
+def _timed(run, repeat):
+    """(result of the last call, best and all wall times of `repeat` calls of `run`). The best time is
+    the one reported: on a shared machine the others measure the neighbours as well."""
+    walls = []
+    for _ in range(repeat):
+        started = time.perf_counter()
+        result = run()
+        walls.append(time.perf_counter() - started)
+    return result, min(walls), walls
+
+
+def bench_reference(batch, configs, count, repeat=1):
     import jax
 
     from orbital_jax import reference
 
-    live, started = 0, time.perf_counter()
-    for config in configs:
-        for i in range(count):
-            world = jax.tree.map(lambda a: np.asarray(a)[i], batch)
-            live += reference.rollout(world, config.params).steps
-    wall = time.perf_counter() - started
-    return {"engine": "reference", "worlds": count, "wall_s": wall, "live_steps": live, "rate": live / wall}
+    def run():
+        live = 0
+        for config in configs:
+            for i in range(count):
+                world = jax.tree.map(lambda a: np.asarray(a)[i], batch)
+                live += reference.rollout(world, config.params).steps
+        return live
+
+    live, wall, walls = _timed(run, repeat)
+    return {"engine": "reference", "worlds": count, "wall_s": wall, "wall_runs": walls, "live_steps": live,
+            "rate": live / wall}
 
 
-def bench_numpy(batch, configs, num_steps):
+def bench_numpy(batch, configs, num_steps, repeat=1):
     from orbital_jax import numpy_baseline
 
-    live, computed, started = 0, 0, time.perf_counter()
-    for config in configs:
-        _, stats = numpy_baseline.rollout(batch, config.params, num_steps, return_stats=True)
-        live += stats["live_world_steps"]
-        computed += stats["steps"] * batch.start.shape[0]
-    wall = time.perf_counter() - started
-    return {"engine": "numpy", "worlds": int(batch.start.shape[0]), "wall_s": wall, "live_steps": live,
-            "live_fraction": live / computed, "rate": live / wall}
+    def run():
+        live, computed = 0, 0
+        for config in configs:
+            _, stats = numpy_baseline.rollout(batch, config.params, num_steps, return_stats=True)
+            live += stats["live_world_steps"]
+            computed += stats["steps"] * batch.start.shape[0]
+        return live, computed
+
+    (live, computed), wall, walls = _timed(run, repeat)
+    return {"engine": "numpy", "worlds": int(batch.start.shape[0]), "wall_s": wall, "wall_runs": walls,
+            "live_steps": live, "live_fraction": live / computed, "rate": live / wall}
 
 
-def bench_jax(make, num_worlds, configs, num_steps, devices, slots, chunk):
+def bench_jax(make, num_worlds, configs, num_steps, devices, slots, chunk, repeat=1):
     from orbital_jax import survey
 
     kw = dict(chunk=chunk, progress=False, slots=slots, devices=devices)
     started = time.perf_counter()
     survey.run(make, num_worlds, configs, num_steps, **kw)
     first = time.perf_counter() - started
-    stats = {}
-    started = time.perf_counter()
-    survey.run(make, num_worlds, configs, num_steps, stats=stats, **kw)
-    wall = time.perf_counter() - started
+
+    def run():
+        stats = {}
+        survey.run(make, num_worlds, configs, num_steps, stats=stats, **kw)
+        return stats
+
+    stats, wall, walls = _timed(run, repeat)
     return {"engine": f"jax x{devices} device(s)", "worlds": num_worlds, "devices": devices, "slots": slots,
-            "compile_s": first - wall, "wall_s": wall, "live_steps": stats["live_steps"],
+            "compile_s": first - walls[0], "wall_s": wall, "wall_runs": walls, "live_steps": stats["live_steps"],
             "live_fraction": stats["live_steps"] / stats["slot_steps"], "rate": stats["live_steps"] / wall}
 
 
@@ -127,14 +150,15 @@ def main(argv=None) -> int:
     p.add_argument("--modes", default="orbital,reactive")
     p.add_argument("--slots", type=int, default=64)
     p.add_argument("--chunk", type=int, default=1024)
+    p.add_argument("--repeat", type=int, default=3, help="timed runs per engine; the best is reported (default 3)")
     p.add_argument("--scaling", default="", help="comma-separated world counts for the scaling table")
     p.add_argument("--scaling-modes", default="orbital,reactive")
     p.add_argument("--scaling-child", type=int, help=argparse.SUPPRESS)
     p.add_argument("--out", help="write the measurements as JSON here")
     try:
         args = p.parse_args(argv)
-        if min(args.worlds, args.reference_worlds, args.slots, args.chunk) < 1:
-            raise UsageError("--worlds, --reference-worlds, --slots and --chunk must be at least 1")
+        if min(args.worlds, args.reference_worlds, args.slots, args.chunk, args.repeat) < 1:
+            raise UsageError("--worlds, --reference-worlds, --slots, --chunk and --repeat must be at least 1")
         sizes = [int(v) for v in args.scaling.split(",") if v.strip()]
         if any(n < 1 for n in sizes):
             raise UsageError(f"--scaling {args.scaling}: counts must be at least 1")
@@ -153,12 +177,12 @@ def main(argv=None) -> int:
     batch = jax.tree.map(np.asarray, worlds.generate(0, np.arange(args.worlds), "paper", 25, base))
     make = lambda idx: jax.tree.map(lambda a: a[idx], batch)  # noqa: E731
     devices = len(jax.local_devices())
-    rows = [bench_reference(batch, configs, min(args.reference_worlds, args.worlds))]
+    rows = [bench_reference(batch, configs, min(args.reference_worlds, args.worlds), args.repeat)]
     rows[-1]["peak_rss_mb"] = _peak_rss_mb()
-    rows.append(bench_numpy(batch, configs, num_steps))
+    rows.append(bench_numpy(batch, configs, num_steps, args.repeat))
     rows[-1]["peak_rss_mb"] = _peak_rss_mb()
     for d in sorted({1, devices}):
-        rows.append(bench_jax(make, args.worlds, configs, num_steps, d, args.slots, args.chunk))
+        rows.append(bench_jax(make, args.worlds, configs, num_steps, d, args.slots, args.chunk, args.repeat))
         rows[-1]["peak_rss_mb"] = _peak_rss_mb()
     best = max(r["rate"] for r in rows[2:])
     report = {

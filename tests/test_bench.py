@@ -10,12 +10,13 @@ from experiments import bench
 
 def test_bench_reports_every_engine_and_the_scaling_table(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    assert bench.main(["--worlds", "8", "--reference-worlds", "1", "--scaling", "8", "--out", str(out)]) == 0
+    assert bench.main(["--worlds", "8", "--reference-worlds", "1", "--scaling", "8", "--repeat", "2", "--out", str(out)]) == 0
     report = json.loads(out.read_text())
     engines = [r["engine"] for r in report["rows"]]
     assert engines[:2] == ["reference", "numpy"] and any(e.startswith("jax") for e in engines)
     for row in report["rows"]:
         assert row["live_steps"] > 0 and row["rate"] > 0 and row["peak_rss_mb"] > 0
+        assert len(row["wall_runs"]) == 2 and row["wall_s"] == min(row["wall_runs"])
     jax_rows = [r for r in report["rows"] if r["engine"].startswith("jax")]
     assert all(0 < r["live_fraction"] <= 1 and "compile_s" in r for r in jax_rows)
     assert report["ratio_jax_numpy"] > 0 and report["ratio_jax_reference"] > 0
@@ -26,4 +27,5 @@ def test_bench_reports_every_engine_and_the_scaling_table(tmp_path, capsys):
 def test_bench_rejects_bad_counts(capsys):
     assert bench.main(["--worlds", "0"]) == 2
     assert bench.main(["--scaling", "10,abc"]) == 2
-    assert len(capsys.readouterr().err.strip().splitlines()) == 2
+    assert bench.main(["--repeat", "0"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 3
