@@ -140,6 +140,32 @@ def _table(rows, keys) -> str:
     return "\n".join(lines)
 
 
+def _counts(flag: str, text: str) -> list[int]:
+    try:
+        counts = [int(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        raise UsageError(f"{flag} {text}: expected comma-separated integers") from None
+    if any(n < 1 for n in counts):
+        raise UsageError(f"{flag} {text}: counts must be at least 1")
+    return counts
+
+
+def slot_sweep(make, num_worlds, configs, num_steps, slot_counts, chunk, repeat) -> list[dict]:
+    """Time per computed slot-step of the 1-device survey at each slot count. On a CPU the time of a step
+    is a fixed kernel-launch cost plus a cost per slot; the sweep shows both (docs/benchmarks.md)."""
+    rows = []
+    for slots in slot_counts:
+        row = bench_jax(make, num_worlds, configs, num_steps, 1, slots, chunk, repeat)
+        slot_steps = row["live_steps"] / row["live_fraction"]
+        row.update(us_per_slot_step=1e6 * row["wall_s"] / slot_steps,
+                   us_per_step=1e6 * row["wall_s"] / (slot_steps / slots),
+                   us_per_live_step=1e6 * row["wall_s"] / row["live_steps"])
+        rows.append(row)
+        print(_table(rows[-1:], ["slots", "wall_s", "us_per_step", "us_per_slot_step", "us_per_live_step",
+                                 "live_fraction"]))
+    return rows
+
+
 def main(argv=None) -> int:
     from experiments.survey import use_all_cpu_cores
 
@@ -152,6 +178,8 @@ def main(argv=None) -> int:
     p.add_argument("--chunk", type=int, default=1024)
     p.add_argument("--repeat", type=int, default=3, help="timed runs per engine; the best is reported (default 3)")
     p.add_argument("--scaling", default="", help="comma-separated world counts for the scaling table")
+    p.add_argument("--slot-sweep", default="",
+                   help="comma-separated slot counts: time per slot-step of the 1-device survey at each")
     p.add_argument("--scaling-modes", default="orbital,reactive")
     p.add_argument("--scaling-child", type=int, help=argparse.SUPPRESS)
     p.add_argument("--out", help="write the measurements as JSON here")
@@ -159,12 +187,7 @@ def main(argv=None) -> int:
         args = p.parse_args(argv)
         if min(args.worlds, args.reference_worlds, args.slots, args.chunk, args.repeat) < 1:
             raise UsageError("--worlds, --reference-worlds, --slots, --chunk and --repeat must be at least 1")
-        sizes = [int(v) for v in args.scaling.split(",") if v.strip()]
-        if any(n < 1 for n in sizes):
-            raise UsageError(f"--scaling {args.scaling}: counts must be at least 1")
-    except ValueError:
-        print(f"orbital-bench: error: --scaling {args.scaling}: expected comma-separated integers", file=sys.stderr)
-        return 2
+        sizes, sweep = _counts("--scaling", args.scaling), _counts("--slot-sweep", args.slot_sweep)
     except UsageError as error:
         print(f"orbital-bench: error: {error}", file=sys.stderr)
         return 2
@@ -194,6 +217,8 @@ def main(argv=None) -> int:
     print(_table(rows, ["engine", "worlds", "compile_s", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))
     print(f"JAX / NumPy: {report['ratio_jax_numpy']:.1f}x   JAX / reference: {report['ratio_jax_reference']:.0f}x"
           f"   ({report['device_kind']}, {devices} device(s), {args.slots} slots per device)")
+    if sweep:
+        report["slot_sweep"] = slot_sweep(make, args.worlds, configs, num_steps, sweep, args.chunk, args.repeat)
     if sizes:
         scaling = []
         for n in sizes:

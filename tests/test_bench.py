@@ -5,12 +5,15 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from experiments import bench
 
 
 def test_bench_reports_every_engine_and_the_scaling_table(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    assert bench.main(["--worlds", "8", "--reference-worlds", "1", "--scaling", "8", "--repeat", "2", "--out", str(out)]) == 0
+    assert bench.main(["--worlds", "8", "--reference-worlds", "1", "--scaling", "8", "--repeat", "2",
+                       "--slot-sweep", "2,4", "--out", str(out)]) == 0
     report = json.loads(out.read_text())
     engines = [r["engine"] for r in report["rows"]]
     assert engines[:2] == ["reference", "numpy"] and any(e.startswith("jax") for e in engines)
@@ -21,6 +24,11 @@ def test_bench_reports_every_engine_and_the_scaling_table(tmp_path, capsys):
     assert all(0 < r["live_fraction"] <= 1 and "compile_s" in r for r in jax_rows)
     assert report["ratio_jax_numpy"] > 0 and report["ratio_jax_reference"] > 0
     assert report["scaling"][0]["worlds"] == 8 and report["scaling"][0]["peak_rss_mb"] > 0
+    sweep = report["slot_sweep"]
+    assert [r["slots"] for r in sweep] == [2, 4] and all(r["devices"] == 1 for r in sweep)
+    for r in sweep:  # a step of `slots` slot-steps; a live step costs at least a slot-step
+        assert r["us_per_step"] == pytest.approx(r["slots"] * r["us_per_slot_step"])
+        assert r["us_per_live_step"] >= r["us_per_slot_step"]
     assert "JAX / NumPy" in capsys.readouterr().out
 
 
@@ -28,4 +36,5 @@ def test_bench_rejects_bad_counts(capsys):
     assert bench.main(["--worlds", "0"]) == 2
     assert bench.main(["--scaling", "10,abc"]) == 2
     assert bench.main(["--repeat", "0"]) == 2
-    assert len(capsys.readouterr().err.strip().splitlines()) == 3
+    assert bench.main(["--slot-sweep", "64,0"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 4
