@@ -62,14 +62,12 @@ def _period(state: State, world: World, params: Params):
     same_obstacle = state.avoiding & (state.obstacle == k)
     rc = orbital.limit_cycle_radius(x_o, r_infl[k], same_obstacle, state.rc, params)
 
-    # One sine and cosine of θ per period, materialised: XLA would otherwise recompute them in every
-    # fusion that reads them (ten per period, the largest cost of a step on a CPU).
+    # One sine and cosine of θ per period: the barrier makes XLA compute them once; without it XLA copies
+    # them into every fusion that reads them (ten sines and ten cosines per period, each a libm call).
     heading = jax.lax.optimization_barrier(control.heading_vector(theta))
     v_av, w_av, theta_e = control.avoidance_law(p - centre, heading, rc, direction, params)
     v_at, w_at, v1 = control.attraction_law(p, heading, world.target, params)
-    # (v, w) feed every field of the new state: materialise them once rather than in each field's fusion.
-    v, w = jax.lax.optimization_barrier(
-        control.saturate(jnp.where(avoid, v_av, v_at), jnp.where(avoid, w_av, w_at), params))
+    v, w = control.saturate(jnp.where(avoid, v_av, v_at), jnp.where(avoid, w_av, w_at), params)
 
     dt = params.dt
     p_new = p + v * dt * heading

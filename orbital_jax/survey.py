@@ -180,8 +180,8 @@ def run(
     Each chunk is sharded over `devices` devices along the world axis (`shard_map` over a 1-D mesh; on a
     CPU, host devices, one per core), each device serving its part with `slots` jobs side by side. On a
     CPU a step launches about fifty small kernels whatever the slot count, so more slots spread that cost,
-    until the step's working set leaves the cache: 64 slots and chunks of 1024 worlds were fastest on
-    2 cores (docs/benchmarks.md: 32 slots 17 % slower, 2048-world chunks 50 % slower). Only the per-world outcomes are kept: memory is bounded
+    until XLA starts splitting kernels into parallel tasks (128 slots): 64 slots and chunks of 1024
+    worlds were fastest on 2 cores (docs/benchmarks.md). Only the per-world outcomes are kept: memory is bounded
     by the chunk, whatever `num_worlds`.
     Returns the Outcome fields as numpy arrays (len(configs), num_worlds); `stats`, if given, receives
     the computed slot-steps and the live world-steps.
