@@ -159,15 +159,16 @@ def _summary(configs, results, fig11_gain, args, base, wall, num_worlds) -> dict
     return summary
 
 
-def _failures(configs, results, world_chunk, num_worlds, base) -> str:
+def _failures(configs, results, world_chunk):
+    """The failed worlds as world-file entries, built 1024 at a time as they are written (at 10^6 worlds
+    about 300 000 fail: the file is streamed, not held in memory)."""
     import jax
 
     from orbital_jax.stats import failure_type
-    from orbital_jax.worldfile import dumps, world_to_json
+    from orbital_jax.worldfile import world_to_json
 
     bad = results["collided"] | ~results["reached"]
     ids = np.flatnonzero(bad.any(axis=0))
-    worlds_out = []
     for start in range(0, ids.size, 1024):
         part = ids[start:start + 1024]
         batch = world_chunk(part)
@@ -177,8 +178,7 @@ def _failures(configs, results, world_chunk, num_worlds, base) -> str:
                 _config_name(cfg): failure_type(results["reached"][c, i], results["collided"][c, i],
                                                 results["switches"][c, i])
                 for c, cfg in enumerate(configs) if bad[c, i]}}
-            worlds_out.append(world_to_json(world, meta))
-    return dumps(base, worlds_out)
+            yield world_to_json(world, meta)
 
 
 def _fig11_gain(configs, base, num_steps, args, dtype):
@@ -271,6 +271,7 @@ def main(argv=None) -> int:
     import jax
 
     from orbital_jax import report
+    from orbital_jax.worldfile import iter_dumps
 
     dtype = np.float64 if args.x64 else np.float32
     started = time.perf_counter()
@@ -286,7 +287,7 @@ def main(argv=None) -> int:
                         report.runs_rows(configs, results, np.arange(num_worlds)))
     report.write_atomic(os.path.join(args.out, "summary.json"), json.dumps(summary, indent=1))
     report.write_atomic(os.path.join(args.out, "failures.json"),
-                        _failures(configs, results, world_chunk, num_worlds, base))
+                        iter_dumps(base, _failures(configs, results, world_chunk)))
     if args.plots:
         from orbital_jax import plotting
 

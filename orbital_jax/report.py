@@ -49,9 +49,10 @@ def csv_text(rows) -> str:
     return buffer.getvalue()
 
 
-def write_atomic(path: str, text_or_rows) -> None:
-    """Write a text, or CSV rows, to `path` through a temporary file in the same folder and a rename,
-    so that a reader never sees a half-written file."""
+def write_atomic(path: str, content) -> None:
+    """Write `content` to `path` through a temporary file in the same folder and a rename, so that a
+    reader never sees a half-written file. `content` is a text, or an iterable whose items are text pieces
+    (written as they come, never joined in memory) or CSV rows (sequences of cells)."""
     folder = os.path.dirname(os.path.abspath(path))
     os.makedirs(folder, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
@@ -60,10 +61,15 @@ def write_atomic(path: str, text_or_rows) -> None:
     os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file the permissions open() would
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="") as handle:
-            if isinstance(text_or_rows, str):
-                handle.write(text_or_rows)
+            if isinstance(content, str):
+                handle.write(content)
             else:
-                csv.writer(handle, lineterminator="\n").writerows(text_or_rows)
+                rows = csv.writer(handle, lineterminator="\n")
+                for item in content:
+                    if isinstance(item, str):
+                        handle.write(item)
+                    else:
+                        rows.writerow(item)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -11,7 +11,8 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any
+import textwrap
+from typing import Any, Iterable, Iterator
 
 import numpy as np
 
@@ -153,5 +154,19 @@ def params_to_json(params: Params) -> dict:
     return {n: (bool if n in FLAG_NAMES else float)(getattr(params, n)) for n in PARAM_NAMES}
 
 
-def dumps(params: Params, worlds: list[dict]) -> str:
-    return json.dumps({"params": params_to_json(params), "worlds": worlds}, indent=1)
+def iter_dumps(params: Params, worlds: Iterable[dict]) -> Iterator[str]:
+    """The world file {"params": ..., "worlds": [...]} as text pieces, one world at a time, so that a
+    file of many worlds is written without holding it (or its worlds) in memory. The pieces join to
+    `json.dumps(..., indent=1)` of the whole document."""
+    head = json.dumps({"params": params_to_json(params), "worlds": []}, indent=1)  # ends '"worlds": []\n}'
+    opening = head[: -len("]\n}")]
+    count = 0
+    for world in worlds:
+        yield opening + "\n" if count == 0 else ",\n"
+        yield textwrap.indent(json.dumps(world, indent=1), "  ")
+        count += 1
+    yield head if count == 0 else "\n ]\n}"
+
+
+def dumps(params: Params, worlds: Iterable[dict]) -> str:
+    return "".join(iter_dumps(params, worlds))

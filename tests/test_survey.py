@@ -11,7 +11,7 @@ import pytest
 
 from experiments import survey as cli
 from orbital_jax import Params, num_steps_for, report, survey, worlds
-from orbital_jax.worldfile import dumps, world_to_json
+from orbital_jax.worldfile import dumps, iter_dumps, params_to_json, world_to_json
 
 # Small, fast runs: 100 s horizon, shared shapes so the compiled chunk program is reused across tests.
 FAST = ["--param", "t_max=100", "--no-progress", "--chunk", "16"]
@@ -165,6 +165,29 @@ def test_bad_world_file_params_are_rejected(tmp_path, capsys):
     _rejected(tmp_path, capsys, ["--worlds-file", _world_file(tmp_path, params={"speeed": 1})],
               "unknown parameter 'speeed'")
     _rejected(tmp_path, capsys, ["--worlds-file", _world_file(tmp_path, raw="{not json")], "not valid JSON")
+
+
+@pytest.mark.parametrize("count", [0, 1, 3])
+def test_streamed_world_file_is_the_whole_document(count):
+    """failures.json is written piece by piece (iter_dumps); the pieces are json.dumps of the whole."""
+    entries = [{"world": i, "obstacles": [[1.0, 2.0, 0.5]] * i, "meta": {"x": [i]}} for i in range(count)]
+    pieces = list(iter_dumps(Params(), iter(entries)))
+    assert "".join(pieces) == json.dumps({"params": params_to_json(Params()), "worlds": entries}, indent=1)
+    assert len(pieces) == max(1, 2 * count + 1)
+
+
+def test_write_atomic_streams_text_pieces_and_leaves_nothing_on_error(tmp_path):
+    path = tmp_path / "out.json"
+    report.write_atomic(str(path), (piece for piece in ["{", '"a": 1', "}"]))
+    assert path.read_text() == '{"a": 1}'
+
+    def broken():
+        yield "{"
+        raise RuntimeError("disk full")
+
+    with pytest.raises(RuntimeError):
+        report.write_atomic(str(tmp_path / "bad.json"), broken())
+    assert sorted(os.listdir(tmp_path)) == ["out.json"]
 
 
 def test_world_file_writer_output_is_accepted(tmp_path):
