@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 
 OSCILLATION_SWITCHES = 20  # a timed-out run with at least this many controller switches is "oscillating"
+BOOTSTRAP_ELEMENTS = 1 << 22  # indices drawn per batch of bootstrap resamples (64 MB with the gathered gains)
 
 
 def failure_type(reached: bool, collided: bool, switches: int) -> str | None:
@@ -56,7 +57,11 @@ def paired_gain(t_orbital: np.ndarray, t_reactive: np.ndarray, both: np.ndarray,
     if gain.size == 0:
         return {"worlds_both_reached": 0, "mean_gain": None, "ci95": None, "orbital_faster": None}
     rng = np.random.default_rng(seed)
-    means = gain[rng.integers(0, gain.size, (resamples, gain.size))].mean(axis=1)
+    # Resamples drawn in batches of about BOOTSTRAP_ELEMENTS indices: all at once would take 16 bytes ×
+    # resamples × worlds (18 GB at 10^6 worlds). A survey of up to 2000 paired worlds is one batch.
+    batch = max(1, min(resamples, BOOTSTRAP_ELEMENTS // gain.size))
+    means = np.concatenate([gain[rng.integers(0, gain.size, (min(batch, resamples - done), gain.size))].mean(axis=1)
+                            for done in range(0, resamples, batch)])
     return {
         "worlds_both_reached": int(gain.size),
         "mean_gain": float(gain.mean()),
