@@ -43,10 +43,10 @@ def avoidance_law(rel, heading, rc, direction, params):
     """Eqs. 7–9: v = nominal speed, w = θ̇_d + K_p θ_e. Returns (v, w, θ_e).
 
     θ_d = atan2(ẏ_s, ẋ_s) (eq. 7) is not formed: θ_e = θ_d − θ wrapped to (−π, π] is the angle from the
-    heading h = (cos θ, sin θ) (`heading_vector`) to the field f, atan2(h × f, h · f), and θ̇_d = (f × ḟ) / |f|², where ḟ is the
-    derivative of f along ṗ = v h with R_c held fixed (`jax.jvp`, exact). One arctangent instead of three,
-    and no sine or cosine beyond θ's. At f = 0 (the obstacle centre) θ_d = 0 and θ̇_d = 0, as in
-    `desired_heading`."""
+    heading h = (cos θ, sin θ) (`heading_vector`) to the field f, atan2(h × f, h · f), and
+    θ̇_d = (f × ḟ) / |f|², where ḟ is the derivative of f along ṗ = v h with R_c held fixed (`jax.jvp`,
+    exact). One arctangent instead of three, and no sine or cosine beyond θ's. At f = 0 (the obstacle
+    centre) θ_d = 0 and θ̇_d = 0, as in `desired_heading`."""
     f, f_dot = jax.jvp(lambda r: limit_cycle(r, rc, direction), (rel,), (params.speed * heading,))
     norm2 = jnp.dot(f, f)
     f = jnp.where(norm2 > 0, f, jnp.array([1.0, 0.0], f.dtype))
