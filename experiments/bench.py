@@ -156,6 +156,7 @@ def slot_sweep(make, num_worlds, configs, num_steps, slot_counts, chunk, repeat)
     rows = []
     for slots in slot_counts:
         row = bench_jax(make, num_worlds, configs, num_steps, 1, slots, chunk, repeat)
+        row.pop("compile_s")  # meaningless here: the 64-slot program is already compiled for the main rows
         slot_steps = row["live_steps"] / row["live_fraction"]
         row.update(us_per_slot_step=1e6 * row["wall_s"] / slot_steps,
                    us_per_step=1e6 * row["wall_s"] / (slot_steps / slots),

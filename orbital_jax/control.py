@@ -26,7 +26,8 @@ def limit_cycle(rel, rc, direction):
 
 
 def desired_heading(rel, rc, direction):
-    """θ_d = atan2(ẏ_s, ẋ_s) (eq. 7, four-quadrant). The field vanishes only at rel = 0 (the obstacle
+    """θ_d = atan2(ẏ_s, ẋ_s) (eq. 7, four-quadrant): the definition the laws' tests check `avoidance_law`
+    against (the law itself never forms θ_d). The field vanishes only at rel = 0 (the obstacle
     centre), where θ_d is set to 0; the double `where` keeps its derivative finite there too."""
     f = limit_cycle(rel, rc, direction)
     nonzero = jnp.dot(f, f) > 0

@@ -58,7 +58,8 @@ def paired_gain(t_orbital: np.ndarray, t_reactive: np.ndarray, both: np.ndarray,
         return {"worlds_both_reached": 0, "mean_gain": None, "ci95": None, "orbital_faster": None}
     rng = np.random.default_rng(seed)
     # Resamples drawn in batches of about BOOTSTRAP_ELEMENTS indices: all at once would take 16 bytes ×
-    # resamples × worlds (18 GB at 10^6 worlds). A survey of up to 2000 paired worlds is one batch.
+    # resamples × paired worlds (18 GB for the ~580 000 of a 10^6-world survey). The batches draw the
+    # same random stream as one call would, so the interval does not depend on the batch size.
     batch = max(1, min(resamples, BOOTSTRAP_ELEMENTS // gain.size))
     means = np.concatenate([gain[rng.integers(0, gain.size, (min(batch, resamples - done), gain.size))].mean(axis=1)
                             for done in range(0, resamples, batch)])

@@ -5,8 +5,6 @@ from __future__ import annotations
 
 import json
 
-import pytest
-
 from experiments import bench
 
 
@@ -26,9 +24,8 @@ def test_bench_reports_every_engine_and_the_scaling_table(tmp_path, capsys):
     assert report["scaling"][0]["worlds"] == 8 and report["scaling"][0]["peak_rss_mb"] > 0
     sweep = report["slot_sweep"]
     assert [r["slots"] for r in sweep] == [2, 4] and all(r["devices"] == 1 for r in sweep)
-    for r in sweep:  # a step of `slots` slot-steps; a live step costs at least a slot-step
-        assert r["us_per_step"] == pytest.approx(r["slots"] * r["us_per_slot_step"])
-        assert r["us_per_live_step"] >= r["us_per_slot_step"]
+    for r in sweep:  # every slot-step is computed, live or not: a live step costs at least a slot-step
+        assert 0 < r["us_per_slot_step"] <= r["us_per_live_step"] and "compile_s" not in r
     assert "JAX / NumPy" in capsys.readouterr().out
 
 

@@ -210,7 +210,7 @@ def test_num_steps_shorter_than_t_max_stops_every_world_there():
 
 def test_bootstrap_in_batches_matches_one_batch(monkeypatch):
     """The paired-gain interval is drawn in batches of resamples (bounded memory at 10^6 worlds); small
-    batches with a remainder give the same interval, up to resampling noise, as one batch."""
+    batches with a remainder draw the same random stream, hence the same interval, as one batch."""
     from orbital_jax import stats
 
     t_reactive = np.linspace(60.0, 140.0, 500)
@@ -219,7 +219,6 @@ def test_bootstrap_in_batches_matches_one_batch(monkeypatch):
     whole = stats.paired_gain(t_orbital, t_reactive, both)
     monkeypatch.setattr(stats, "BOOTSTRAP_ELEMENTS", 7 * 500 + 3)  # batches of 7 resamples, 5 in the last
     batched = stats.paired_gain(t_orbital, t_reactive, both)
-    assert batched["mean_gain"] == whole["mean_gain"]
-    (lo, hi), (blo, bhi) = whole["ci95"], batched["ci95"]
-    assert blo < batched["mean_gain"] < bhi
-    assert abs((bhi - blo) - (hi - lo)) < 0.15 * (hi - lo) and abs(blo - lo) < 0.15 * (hi - lo)
+    assert batched == whole
+    lo, hi = whole["ci95"]
+    assert lo < whole["mean_gain"] < hi
