@@ -175,6 +175,8 @@ def main(argv=None) -> int:
     p.add_argument("--worlds", type=int, default=1000, help="worlds for NumPy and JAX (default 1000)")
     p.add_argument("--reference-worlds", type=int, default=10, help="worlds for the plain reference")
     p.add_argument("--modes", default="orbital,reactive")
+    p.add_argument("--obstacles", type=int, default=25,
+                   help="obstacles per world for the engines and the slot sweep (default 25; the scaling runs keep 25)")
     p.add_argument("--slots", type=int, default=64)
     p.add_argument("--chunk", type=int, default=1024)
     p.add_argument("--repeat", type=int, default=3, help="timed runs per engine; the best is reported (default 3)")
@@ -186,8 +188,9 @@ def main(argv=None) -> int:
     p.add_argument("--out", help="write the measurements as JSON here")
     try:
         args = p.parse_args(argv)
-        if min(args.worlds, args.reference_worlds, args.slots, args.chunk, args.repeat) < 1:
-            raise UsageError("--worlds, --reference-worlds, --slots, --chunk and --repeat must be at least 1")
+        if min(args.worlds, args.reference_worlds, args.slots, args.chunk, args.repeat, args.obstacles) < 1:
+            raise UsageError("--worlds, --reference-worlds, --slots, --chunk, --repeat and --obstacles must be "
+                             "at least 1")
         sizes, sweep = _counts("--scaling", args.scaling), _counts("--slot-sweep", args.slot_sweep)
     except UsageError as error:
         print(f"orbital-bench: error: {error}", file=sys.stderr)
@@ -198,7 +201,7 @@ def main(argv=None) -> int:
         return 0
 
     jax, base, num_steps, configs, worlds = _setup(args.modes.split(","))
-    batch = jax.tree.map(np.asarray, worlds.generate(0, np.arange(args.worlds), "paper", 25, base))
+    batch = jax.tree.map(np.asarray, worlds.generate(0, np.arange(args.worlds), "paper", args.obstacles, base))
     make = lambda idx: jax.tree.map(lambda a: a[idx], batch)  # noqa: E731
     devices = len(jax.local_devices())
     rows = [bench_reference(batch, configs, min(args.reference_worlds, args.worlds), args.repeat)]
@@ -212,6 +215,7 @@ def main(argv=None) -> int:
     report = {
         "device_kind": jax.devices()[0].device_kind, "backend": jax.default_backend(),
         "jax_version": jax.__version__, "cpu_count": os.cpu_count(), "modes": args.modes,
+        "obstacles": args.obstacles,
         "num_steps": num_steps, "rows": rows,
         "ratio_jax_numpy": best / rows[1]["rate"], "ratio_jax_reference": best / rows[0]["rate"],
     }

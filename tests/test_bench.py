@@ -11,8 +11,9 @@ from experiments import bench
 def test_bench_reports_every_engine_and_the_scaling_table(tmp_path, capsys):
     out = tmp_path / "bench.json"
     assert bench.main(["--worlds", "8", "--reference-worlds", "1", "--scaling", "8", "--repeat", "2",
-                       "--slot-sweep", "2,4", "--out", str(out)]) == 0
+                       "--slot-sweep", "2,4", "--obstacles", "5", "--out", str(out)]) == 0
     report = json.loads(out.read_text())
+    assert report["obstacles"] == 5
     engines = [r["engine"] for r in report["rows"]]
     assert engines[:2] == ["reference", "numpy"] and any(e.startswith("jax") for e in engines)
     for row in report["rows"]:
@@ -34,4 +35,5 @@ def test_bench_rejects_bad_counts(capsys):
     assert bench.main(["--scaling", "10,abc"]) == 2
     assert bench.main(["--repeat", "0"]) == 2
     assert bench.main(["--slot-sweep", "64,0"]) == 2
-    assert len(capsys.readouterr().err.strip().splitlines()) == 4
+    assert bench.main(["--obstacles", "0"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 5
