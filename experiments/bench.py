@@ -176,10 +176,11 @@ def main(argv=None) -> int:
     p.add_argument("--reference-worlds", type=int, default=10, help="worlds for the plain reference")
     p.add_argument("--modes", default="orbital,reactive")
     p.add_argument("--obstacles", type=int, default=25,
-                   help="obstacles per world for the engines and the slot sweep (default 25; the scaling runs keep 25)")
+                   help="obstacles per world for the engines and the slot sweep (default 25; scaling keeps 25)")
     p.add_argument("--slots", type=int, default=64)
     p.add_argument("--chunk", type=int, default=1024)
-    p.add_argument("--repeat", type=int, default=3, help="timed runs per engine; the best is reported (default 3)")
+    p.add_argument("--repeat", type=int, default=3,
+                   help="timed runs per engine; the best is reported (default 3)")
     p.add_argument("--scaling", default="", help="comma-separated world counts for the scaling table")
     p.add_argument("--slot-sweep", default="",
                    help="comma-separated slot counts: time per slot-step of the 1-device survey at each")
