@@ -11,7 +11,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from .safe import safe_divide, safe_norm
+from .safe import safe_divide
 
 CLOCKWISE = 1.0
 COUNTER_CLOCKWISE = -1.0
@@ -29,10 +29,9 @@ def desired_heading(rel, rc, direction):
     """θ_d = atan2(ẏ_s, ẋ_s) (eq. 7, four-quadrant): the definition the laws' tests check `avoidance_law`
     against (the law itself never forms θ_d). The field vanishes only at rel = 0 (the obstacle
     centre), where θ_d is set to 0; the double `where` keeps its derivative finite there too."""
-    f = limit_cycle(rel, rc, direction)
-    nonzero = jnp.dot(f, f) > 0
-    f_safe = jnp.where(nonzero, f, jnp.array([1.0, 0.0], f.dtype))
-    return jnp.where(nonzero, jnp.arctan2(f_safe[1], f_safe[0]), 0.0)
+    fx, fy = limit_cycle(rel, rc, direction)
+    nonzero = fx * fx + fy * fy > 0
+    return jnp.where(nonzero, jnp.arctan2(jnp.where(nonzero, fy, 0.0), jnp.where(nonzero, fx, 1.0)), 0.0)
 
 
 def heading_vector(theta):
@@ -49,9 +48,9 @@ def avoidance_law(rel, heading, rc, direction, params):
     exact). One arctangent instead of three, and no sine or cosine beyond θ's. At f = 0 (the obstacle
     centre) θ_d = 0 and θ̇_d = 0, as in `desired_heading`."""
     f, f_dot = jax.jvp(lambda r: limit_cycle(r, rc, direction), (rel,), (params.speed * heading,))
-    norm2 = jnp.dot(f, f)
-    f = jnp.where(norm2 > 0, f, jnp.array([1.0, 0.0], f.dtype))
-    theta_e = jnp.arctan2(heading[0] * f[1] - heading[1] * f[0], jnp.dot(heading, f))
+    norm2 = f[0] * f[0] + f[1] * f[1]
+    fx, fy = jnp.where(norm2 > 0, f[0], 1.0), jnp.where(norm2 > 0, f[1], 0.0)
+    theta_e = jnp.arctan2(heading[0] * fy - heading[1] * fx, heading[0] * fx + heading[1] * fy)
     theta_d_dot = safe_divide(f[0] * f_dot[1] - f[1] * f_dot[0], norm2)
     return params.speed, theta_d_dot + params.k_p * theta_e, theta_e
 
@@ -63,17 +62,17 @@ def attraction_law(p, heading, target, params):
     e = p + params.l1 * heading - target
     v = -params.k * (c * e[0] + s * e[1])
     w = -params.k * (-s * e[0] + c * e[1]) / params.l1
-    return v, w, 0.5 * jnp.dot(e, e)
+    return v, w, 0.5 * (e[0] * e[0] + e[1] * e[1])
 
 
 def saturate(v, w, params):
-    """Scale (v, w) by one factor so that |v| <= v_max and |w| <= w_max, keeping the direction of (v, w)."""
-    scale = jnp.minimum(
+    """Scale (v, w) by one factor so that |v| <= v_max and |w| <= w_max, keeping the direction of (v, w):
+    both are divided by how far the larger of |v|/v_max and |w|/w_max exceeds 1."""
+    excess = jnp.maximum(
         1.0,
-        jnp.minimum(
-            safe_divide(params.v_max, jnp.abs(v), fallback=jnp.inf),
-            safe_divide(params.w_max, jnp.abs(w), fallback=jnp.inf),
+        jnp.maximum(
+            safe_divide(jnp.abs(v), params.v_max, fallback=jnp.inf),
+            safe_divide(jnp.abs(w), params.w_max, fallback=jnp.inf),
         ),
     )
-    return scale * v, scale * w
-
+    return v / excess, w / excess

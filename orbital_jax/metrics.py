@@ -7,25 +7,31 @@ import dataclasses
 import jax.numpy as jnp
 
 from .perception import clearance
-from .safe import safe_norm
+from .safe import safe_hypot
 from .types import Metrics, Outcome, Params, State, World
+
+
+def _distance(a, b):
+    """|a − b| of two points (x, y first, batch axes after)."""
+    return safe_hypot(a[0] - b[0], a[1] - b[1])
 
 
 def initial_metrics(world: World, params: Params) -> Metrics:
     """Metrics before the first period: the start may already be in the target. Its clearance is folded
     in by the first period (or by `outcome` if no period runs)."""
-    reached = safe_norm(world.start - world.target) <= world.target_radius
+    reached = _distance(world.start, world.target) <= world.target_radius
     zero = jnp.zeros_like(world.heading)
+    count = jnp.zeros(jnp.shape(zero), jnp.int32)
     return Metrics(
         reached=reached,
         reach_step=jnp.where(reached, 0, -1).astype(jnp.int32),
-        collided=jnp.bool_(False),
-        collision_step=jnp.int32(-1),
+        collided=jnp.zeros_like(reached),
+        collision_step=count - 1,
         penetration=zero,
         min_clearance=jnp.full_like(zero, jnp.inf),
         path_length=zero,
-        switches=jnp.int32(0),
-        avoid_steps=jnp.int32(0),
+        switches=count,
+        avoid_steps=count,
         abs_w=zero,
         abs_dw=zero,
     )
@@ -48,13 +54,13 @@ def fold_clearance(m: Metrics, gap, t) -> Metrics:
 def update_metrics(m: Metrics, state: State, p_new, avoid, w, world: World, params: Params) -> Metrics:
     """Fold the motion of one period (from `state` to the new position `p_new`, controller `avoid`,
     input `w`) in."""
-    reached_now = safe_norm(p_new - world.target) <= world.target_radius
+    reached_now = _distance(p_new, world.target) <= world.target_radius
     not_first = state.t > 0
     return dataclasses.replace(
         m,
         reached=m.reached | reached_now,
         reach_step=jnp.where(~m.reached & reached_now, state.t + 1, m.reach_step),
-        path_length=m.path_length + safe_norm(p_new - state.pose[:2]),
+        path_length=m.path_length + _distance(p_new, state.pose[:2]),
         switches=m.switches + (not_first & (avoid != state.avoiding)).astype(jnp.int32),
         avoid_steps=m.avoid_steps + avoid.astype(jnp.int32),
         abs_w=m.abs_w + jnp.abs(w) * params.dt,
@@ -80,6 +86,6 @@ def outcome(state: State, world: World, params: Params) -> Outcome:
         time_avoiding=m.avoid_steps * dt,
         abs_w=m.abs_w,
         abs_dw=m.abs_dw,
-        final_distance=safe_norm(state.pose[:2] - world.target),
+        final_distance=_distance(state.pose[:2], world.target),
         steps=state.t,
     )

@@ -14,7 +14,7 @@ steps; there is no loop over worlds or obstacles and no per-world branch (`np.wh
 code does). θ̇_d is the analytic Jacobian formula of method.md step 7 (as `reference.heading_rate`); the
 saturation (step 9), explicit Euler integration (step 10), the freezing of finished worlds and the running
 metrics (step 12, the `Outcome` fields) are those of the page. Distances are sqrt(dx² + dy²), as in the JAX
-code (`safe.safe_norm`); the reference's `math.hypot` may differ in the last bit.
+code (`safe.safe_hypot`); the reference's `math.hypot` may differ in the last bit.
 
 What a NumPy user would also do, and this module does (none of it changes a result):
 - leave the time loop once every world is finished (`stop_when_done`);
@@ -101,7 +101,7 @@ def _constants(w: dict, p: Params, dtype) -> dict:
 
 
 def _norm(dx, dy):
-    """|(dx, dy)| = sqrt(dx² + dy²), as the JAX code (safe_norm) computes it."""
+    """|(dx, dy)| = sqrt(dx² + dy²), as the JAX code (safe_hypot) computes it."""
     return np.sqrt(dx * dx + dy * dy)
 
 

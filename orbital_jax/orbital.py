@@ -6,7 +6,7 @@ from __future__ import annotations
 import jax.numpy as jnp
 
 from .control import CLOCKWISE, COUNTER_CLOCKWISE
-from .safe import safe_divide, safe_norm
+from .safe import safe_divide, safe_hypot
 
 
 def obstacle_frame(p, centre, target):
@@ -14,7 +14,7 @@ def obstacle_frame(p, centre, target):
     target and Y_O by the trigonometric convention. x_O ≤ 0: attractive phase; y_O ≥ 0: clockwise."""
     # cos α, sin α of α = atan2(axis) as axis / |axis| (no trigonometric call); α = 0 when T is the centre.
     axis = target - centre
-    length = safe_norm(axis)
+    length = safe_hypot(axis[0], axis[1])
     ca = jnp.where(length > 0, safe_divide(axis[0], length), 1.0)
     sa = safe_divide(axis[1], length)
     rel = p - centre

@@ -1,10 +1,14 @@
-"""Perceptions of fig. 1 (SPEC §2): D_RO, D_TO, D_PRO, the segment distance and R_I, for all obstacles."""
+"""Perceptions of fig. 1 (SPEC §2): D_RO, D_TO, D_PRO, the segment distance and R_I, for all obstacles.
+
+Per-obstacle arrays have the obstacle axis first and the world's batch axes (if any) after it, see
+`simulate`: (N,) for one world, (N, slots) in the survey.
+"""
 
 from __future__ import annotations
 
 import jax.numpy as jnp
 
-from .safe import safe_divide, safe_hypot, safe_norm
+from .safe import safe_divide, safe_hypot
 from .types import Params, World
 
 
@@ -15,18 +19,19 @@ def influence_radius(world: World, params: Params):
 
 def clearance_from(d_ro, world: World, params: Params):
     """min over valid obstacles of D_RO,i − R_R − R_O,i (+inf when there is none); < 0 is a collision."""
-    return jnp.min(jnp.where(world.valid, d_ro - params.robot_radius - world.obstacles[:, 2], jnp.inf))
+    return jnp.min(jnp.where(world.valid, d_ro - params.robot_radius - world.obstacles[:, 2], jnp.inf), axis=0)
 
 
 def clearance(p, world: World, params: Params):
     """The clearance of position p (see `clearance_from`)."""
-    return clearance_from(safe_norm(p - world.obstacles[:, :2]), world, params)
+    d_ro = safe_hypot(world.obstacles[:, 0] - p[0], world.obstacles[:, 1] - p[1])
+    return clearance_from(d_ro, world, params)
 
 
 def perceive(p, world: World, params: Params):
-    """Per-obstacle (N,) perceptions: d_ro, d_to, d_pro (to the line (l)), d_seg (to the segment [p, T])
+    """Per-obstacle perceptions: d_ro, d_to, d_pro (to the line (l)), d_seg (to the segment [p, T])
     and r_infl. At p = T the line is undefined: d_pro falls back to d_ro and the segment is the point p.
-    Written on x and y components separately, so that each quantity is one (N,) array."""
+    Written on x and y components separately, so that each quantity is one array over the obstacles."""
     cx, cy = world.obstacles[:, 0], world.obstacles[:, 1]
     ux, uy = world.target[0] - p[0], world.target[1] - p[1]  # u = T − p
     rx, ry = cx - p[0], cy - p[1]  # centre relative to the robot

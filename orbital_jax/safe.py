@@ -1,23 +1,25 @@
-"""Branch-free numerics that stay finite at singular points (the double-`where` pattern, cf. jax-md's
-`safe_mask`): the unselected branch never sees the singular input, so neither values nor derivatives
-become NaN."""
+"""Branch-free numerics that stay finite at singular points, values and derivatives alike: a division
+by zero takes a fallback (the double-`where` pattern, cf. jax-md's `safe_mask`: the unselected branch
+never sees the singular input), a length has a derivative defined at the origin."""
 
+import jax
 import jax.numpy as jnp
 
 
-def safe_norm(v, axis=-1):
-    """|v| along `axis`, 0 (with zero derivative) at v = 0."""
-    sq = jnp.sum(v * v, axis=axis)
-    nonzero = sq > 0
-    return jnp.where(nonzero, jnp.sqrt(jnp.where(nonzero, sq, 1.0)), 0.0)
-
-
+@jax.custom_jvp
 def safe_hypot(x, y):
-    """sqrt(x² + y²) elementwise, 0 (with zero derivative) at x = y = 0: `safe_norm` on separate
-    components, for per-obstacle arrays (a trailing axis of length 2 would not vectorise)."""
-    sq = x * x + y * y
-    nonzero = sq > 0
-    return jnp.where(nonzero, jnp.sqrt(jnp.where(nonzero, sq, 1.0)), 0.0)
+    """|(x, y)| = sqrt(x² + y²) elementwise, with derivative 0 at x = y = 0 (`jnp.sqrt`'s is infinite
+    there). Vectors are passed as separate components: a trailing axis of length 2 would not vectorise.
+    The value is a bare square root, not a double `where`: XLA keeps a square root's result in memory
+    for all its readers, where a `where` after it would have every reader recompute x² + y²."""
+    return jnp.sqrt(x * x + y * y)
+
+
+@safe_hypot.defjvp
+def _safe_hypot_jvp(primals, tangents):
+    (x, y), (dx, dy) = primals, tangents
+    length = safe_hypot(x, y)
+    return length, safe_divide(x * dx + y * dy, length)
 
 
 def safe_divide(num, den, fallback=0.0):

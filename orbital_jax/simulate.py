@@ -4,6 +4,13 @@
 eq. 12 and Rules 2–3, the two control laws, saturation, unicycle Euler integration, running metrics.
 It is branch-free (`jnp.where` only, no `lax.cond`), so one compiled program serves every mode and
 ablation, which are traced flags of `Params`.
+
+Every function here takes one world's arrays with its own axes first (x/y components, obstacles) and
+any batch axes after them: a pose is (3,) for one world and (3, slots) for a batch, an obstacle table
+(N, 3) and (N, 3, slots). `rollout` runs one world (`vmap` it over worlds); the survey calls `step` on
+its slots directly, so that per-obstacle arrays are (N, slots) with the slots contiguous and XLA
+vectorises the obstacle pass and its reductions along them (2.3× faster than `vmap`'s (slots, N),
+docs/benchmarks.md).
 """
 
 from __future__ import annotations
@@ -23,12 +30,13 @@ def init_state(world: World, params: Params) -> State:
     """State at t = 0: the start pose, no controller history."""
     dtype = jnp.result_type(world.start)
     pose = jnp.concatenate([world.start, world.heading[None]]).astype(dtype)
-    zero = jnp.zeros((), dtype)
+    zero = jnp.zeros(jnp.shape(world.heading), dtype)
+    count = jnp.zeros(jnp.shape(zero), jnp.int32)
     return State(
         pose=pose,
-        t=jnp.int32(0),
-        avoiding=jnp.bool_(False),
-        obstacle=jnp.int32(-1),
+        t=count,
+        avoiding=jnp.zeros(jnp.shape(zero), bool),
+        obstacle=count - 1,
         direction=zero,
         rc=zero,
         w_prev=zero,
@@ -55,12 +63,12 @@ def _period(state: State, world: World, params: Params):
     candidates = selection.constrained(d_ro, d_seg, r_infl, world.valid, params.orbital)
     nearness = d_ro - jnp.where(params.rule1_edge, r_infl, 0.0)
     k, avoid = selection.rule1(candidates, nearness, d_pro, d_to)
-    centre = world.obstacles[k, :2]
+    centre = selection.pick(world.obstacles[:, :2], k)
 
     x_o, y_o = orbital.obstacle_frame(p, centre, world.target)
     direction = orbital.limit_cycle_direction(y_o, state.avoiding, state.direction, params.rule2)
     same_obstacle = state.avoiding & (state.obstacle == k)
-    rc = orbital.limit_cycle_radius(x_o, r_infl[k], same_obstacle, state.rc, params)
+    rc = orbital.limit_cycle_radius(x_o, selection.pick(r_infl, k), same_obstacle, state.rc, params)
 
     # One sine and cosine of θ per period: the barrier makes XLA compute them once; without it XLA copies
     # them into every fusion that reads them (ten sines and ten cosines per period, each a libm call).

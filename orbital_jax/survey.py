@@ -79,9 +79,9 @@ def _gather(tree, index):
     return jax.tree.map(lambda a: a[index], tree)
 
 
-def _rows(mask, like):
-    """A per-slot mask shaped to broadcast against the slot-major array `like`."""
-    return mask.reshape((-1,) + (1,) * (like.ndim - 1))
+def _slots_last(tree):
+    """A batch with its leading batch axis moved last: the layout `simulate` takes a batch in."""
+    return jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), tree)
 
 
 REFILL_EVERY = 4  # periods between two refills: the refill costs about half a step, a finished job waits < 4
@@ -92,8 +92,8 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     """Outcomes (configs, worlds) of one chunk whose first `num_valid` worlds are real (the rest is
     padding and is not run), and the number of loop iterations.
 
-    The chunk is a queue of jobs, every config × every world. `slots` jobs run side by side (one `vmap`
-    of `step`); a slot whose world is finished hands its outcome in and takes the next job at once, so the
+    The chunk is a queue of jobs, every config × every world. `slots` jobs run side by side (`step` on a
+    batch whose slot axis comes last, see `simulate`); a slot whose world is finished hands its outcome in and takes the next job at once, so the
     batch stays full of live worlds until the queue runs dry. A job's result does not depend on its slot
     or on when it starts: each starts from `init_state` and `step` freezes it once finished.
     """
@@ -102,33 +102,34 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     jobs = num_configs * num_worlds
     live_jobs = num_configs * num_valid
 
+    columns = _slots_last(worlds)  # one column per world: gathering a slot's world takes a column
+
     def inputs(job):  # world-major job order: the configs of one world are neighbours
         job = jnp.maximum(job, 0)
-        return _gather(worlds, job // num_configs), _gather(params, job % num_configs)
+        world = jax.tree.map(lambda a: jnp.take(a, job // num_configs, axis=-1), columns)
+        return world, _gather(params, job % num_configs)
 
-    init, advance = jax.vmap(init_state), jax.vmap(step)
-    done, report = jax.vmap(finished), jax.vmap(outcome)
     job = jnp.where(jnp.arange(slots) < live_jobs, jnp.arange(slots), -1)
-    states = init(*inputs(job))
-    blank = jax.tree.map(lambda x: jnp.zeros((jobs,) + x.shape[1:], x.dtype), report(states, *inputs(job)))
+    states = init_state(*inputs(job))
+    blank = jax.tree.map(lambda x: jnp.zeros((jobs,), x.dtype), outcome(states, *inputs(job)))
 
     def body(carry):
         states, job, next_job, results, iterations = carry
         world, p = inputs(job)
         def period(_, s):  # a job stops at num_steps even inside a block of REFILL_EVERY periods
-            stepped = advance(s, world, p)
-            return jax.tree.map(lambda a, b: jnp.where(_rows(s.t < num_steps, a), a, b), stepped, s)
+            stepped = step(s, world, p)
+            return jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s)
 
         states = jax.lax.fori_loop(0, REFILL_EVERY, period, states)
-        handing_in = (job >= 0) & (done(states, p) | (states.t >= num_steps))
+        handing_in = (job >= 0) & (finished(states, p) | (states.t >= num_steps))
         slot_of = jnp.where(handing_in, job, jobs)  # out of range: dropped
         results = jax.tree.map(lambda r, o: r.at[slot_of].set(o, mode="drop"), results,
-                               report(states, world, p))
+                               outcome(states, world, p))
         new_job = next_job + jnp.cumsum(handing_in) - 1
         refill = handing_in & (new_job < live_jobs)
         job = jnp.where(handing_in, jnp.where(refill, new_job, -1), job)
-        fresh = init(*inputs(job))
-        states = jax.tree.map(lambda a, b: jnp.where(_rows(refill, a), a, b), fresh, states)
+        fresh = init_state(*inputs(job))
+        states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), fresh, states)
         return states, job, next_job + jnp.sum(handing_in), results, iterations + REFILL_EVERY
 
     carry = (states, job, jnp.minimum(slots, live_jobs).astype(jnp.int32), blank, jnp.int32(0))
