@@ -177,7 +177,7 @@ def main(argv=None) -> int:
     p.add_argument("--modes", default="orbital,reactive")
     p.add_argument("--obstacles", type=int, default=25,
                    help="obstacles per world for the engines and the slot sweep (default 25; scaling keeps 25)")
-    p.add_argument("--slots", type=int, default=64)
+    p.add_argument("--slots", type=int, default=128)
     p.add_argument("--chunk", type=int, default=1024)
     p.add_argument("--repeat", type=int, default=3,
                    help="timed runs per engine; the best is reported (default 3)")

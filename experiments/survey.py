@@ -30,8 +30,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
                    help="sweep a Params field; several --sweep flags make a grid")
     p.add_argument("--chunk", type=int, default=1024, help="worlds per compiled chunk (default 1024)")
-    p.add_argument("--slots", type=int, default=64,
-                   help="jobs (world × config) run side by side on each device (default 64)")
+    p.add_argument("--slots", type=int, default=128,
+                   help="jobs (world × config) run side by side on each device (default 128)")
     p.add_argument("--devices", type=int, default=0,
                    help="devices to shard the worlds over (default 0: all; on a CPU, one per core)")
     p.add_argument("--x64", action="store_true", help="run in float64 (default float32)")

@@ -39,6 +39,6 @@ def rule1(candidates, nearness, d_pro, d_to):
 
 def pick(values, k):
     """values[k] along the obstacle axis, for each world of the batch: `values` is (N, ...) with the batch
-    axes last, `k` has the batch shape."""
+    axes last, `k` has the batch shape (Rule 1's k is always a valid slot, so no bounds handling)."""
     index = jnp.reshape(k, (1,) * (jnp.ndim(values) - jnp.ndim(k)) + jnp.shape(k))
-    return jnp.take_along_axis(values, index, axis=0)[0]
+    return jnp.take_along_axis(values, index, axis=0, mode="promise_in_bounds")[0]

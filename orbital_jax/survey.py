@@ -84,7 +84,7 @@ def _slots_last(tree):
     return jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), tree)
 
 
-REFILL_EVERY = 4  # periods between two refills: the refill costs about half a step, a finished job waits < 4
+REFILL_EVERY = 32  # periods between two refills: a refill costs about two and a half periods; a job runs ~250
 
 
 @partial(jax.jit, static_argnames=("num_steps", "slots"))
@@ -172,18 +172,18 @@ def run(
     chunk: int = 1024,
     dtype=np.float32,
     progress: bool = True,
-    slots: int = 64,
+    slots: int = 128,
     devices: int = 1,
     stats: dict | None = None,
 ) -> dict[str, np.ndarray]:
     """Evaluate `num_worlds` worlds (built chunk by chunk by `world_chunk(indices)`) under every config.
 
     Each chunk is sharded over `devices` devices along the world axis (`shard_map` over a 1-D mesh; on a
-    CPU, host devices, one per core), each device serving its part with `slots` jobs side by side. On a
-    CPU a step launches about fifty small kernels whatever the slot count, so more slots spread that cost,
-    until XLA starts splitting kernels into parallel tasks (128 slots): 64 slots and chunks of 1024
-    worlds were fastest on 2 cores (docs/benchmarks.md). Only the per-world outcomes are kept: memory is bounded
-    by the chunk, whatever `num_worlds`.
+    CPU, host devices, one per core), each device serving its part with `slots` jobs side by side. A step
+    launches about fifty kernels whatever the slot count, so more slots spread that cost, while a chunk
+    runs out of jobs sooner (fewer live slots at its end): 128 slots and chunks of 1024 worlds are the
+    default on 2 cores (docs/benchmarks.md). Only the per-world outcomes are kept: memory is bounded by the
+    chunk, whatever `num_worlds`.
     Returns the Outcome fields as numpy arrays (len(configs), num_worlds); `stats`, if given, receives
     the computed slot-steps and the live world-steps.
     """
