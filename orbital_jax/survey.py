@@ -125,12 +125,12 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
         slot_of = jnp.where(handing_in, job, jobs)  # out of range: dropped
         results = jax.tree.map(lambda r, o: r.at[slot_of].set(o, mode="drop"), results,
                                outcome(states, world, p))
-        new_job = next_job + jnp.cumsum(handing_in) - 1
+        new_job = next_job + jnp.cumsum(handing_in, dtype=jnp.int32) - 1
         refill = handing_in & (new_job < live_jobs)
         job = jnp.where(handing_in, jnp.where(refill, new_job, -1), job)
         fresh = init_state(*inputs(job))
         states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), fresh, states)
-        return states, job, next_job + jnp.sum(handing_in), results, iterations + REFILL_EVERY
+        return states, job, next_job + jnp.sum(handing_in, dtype=jnp.int32), results, iterations + REFILL_EVERY
 
     carry = (states, job, jnp.minimum(slots, live_jobs).astype(jnp.int32), blank, jnp.int32(0))
     _, _, _, results, iterations = jax.lax.while_loop(lambda c: jnp.any(c[1] >= 0), body, carry)

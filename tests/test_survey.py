@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 from experiments import survey as cli
-from orbital_jax import Params, num_steps_for, report, survey, worlds
+from orbital_jax import Params, num_steps_for, report, rollout, survey, worlds
+from orbital_jax.types import OUTCOME_NAMES
 from orbital_jax.worldfile import dumps, iter_dumps, params_to_json, world_to_json
 
 # Small, fast runs: 100 s horizon, shared shapes so the compiled chunk program is reused across tests.
@@ -43,6 +44,25 @@ def test_chunk_size_does_not_change_per_world_results():
     large = survey.run(make, 30, configs, num_steps_for(base), chunk=64, progress=False)
     for name in small:
         np.testing.assert_array_equal(small[name], large[name], err_msg=name)
+
+
+def test_survey_slots_match_one_world_rollouts():
+    """The survey steps its slots as one batch, slot axis last (the layout `simulate` takes any batch
+    in); every world must come out as its own `rollout` gives it. float64, so that the two compiled
+    programs (fused differently) cannot drift apart; counts and events must be equal."""
+    base = Params(t_max=120.0)
+    configs = survey.make_configs(base, ["orbital", "reactive"])
+    num_steps = num_steps_for(base)
+    with jax.enable_x64(True):
+        batch = jax.tree.map(np.asarray, worlds.generate(5, np.arange(12), "paper", 25, base))
+        got = survey.run(survey.slicer(batch), 12, configs, num_steps, chunk=12, slots=8,
+                         dtype=np.float64, progress=False)
+        for c, config in enumerate(configs):
+            want = jax.vmap(lambda w: rollout(w, config.params, num_steps))(batch)
+            for name in OUTCOME_NAMES:
+                np.testing.assert_allclose(got[name][c], np.asarray(getattr(want, name)), rtol=1e-9, atol=1e-9,
+                                           err_msg=f"{config.mode} {name}")
+    assert got["steps"].min() < num_steps  # some worlds finish early: slots were refilled
 
 
 def test_survey_compiles_once_for_repeated_calls_with_the_same_shapes():
