@@ -247,8 +247,10 @@ def _period(s: dict, c: dict, p: Params) -> dict:
     # Step 9: selection and saturation (a zero speed imposes no limit).
     v = np.where(avoid, np.asarray(p.speed, x.dtype), v_at)
     w = np.where(avoid, w_av, w_at)
-    scale = np.minimum(1.0, np.minimum(_safe_div(p.v_max, np.abs(v), np.inf), _safe_div(p.w_max, np.abs(w), np.inf)))
-    v, w = scale * v, scale * w
+    # Divided by the excess, as the JAX code does (docs/method.md step 9).
+    v_max, w_max = x.dtype.type(p.v_max), x.dtype.type(p.w_max)
+    excess = np.maximum(1.0, np.maximum(_safe_div(np.abs(v), v_max, np.inf), _safe_div(np.abs(w), w_max, np.inf)))
+    v, w = v / excess, w / excess
 
     # Step 10: unicycle, explicit Euler.
     x_new = x + v * cos_th * p.dt
