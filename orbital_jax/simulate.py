@@ -9,8 +9,8 @@ Every function here takes one world's arrays with its own axes first (x/y compon
 any batch axes after them: a pose is (3,) for one world and (3, slots) for a batch, an obstacle table
 (N, 3) and (N, 3, slots). `rollout` runs one world (`vmap` it over worlds); the survey calls `step` on
 its slots directly, so that per-obstacle arrays are (N, slots) with the slots contiguous and XLA
-vectorises the obstacle pass and its reductions along them (2.3× faster than `vmap`'s (slots, N),
-docs/benchmarks.md).
+vectorises the obstacle pass and its reductions along them (under `vmap` they are (slots, N), and XLA
+reduces the short last axis one world at a time; docs/benchmarks.md).
 """
 
 from __future__ import annotations

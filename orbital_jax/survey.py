@@ -84,7 +84,9 @@ def _slots_last(tree):
     return jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), tree)
 
 
-REFILL_EVERY = 32  # periods between two refills: a refill costs about two and a half periods; a job runs ~250
+# Periods between two refills. A refill costs about two and a half periods per slot; a paper-survey job
+# runs about 1250 periods, so a finished job's wait (16 periods on average) costs less (docs/benchmarks.md).
+REFILL_EVERY = 32
 
 
 @partial(jax.jit, static_argnames=("num_steps", "slots"))
@@ -93,8 +95,9 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     padding and is not run), and the number of loop iterations.
 
     The chunk is a queue of jobs, every config × every world. `slots` jobs run side by side (`step` on a
-    batch whose slot axis comes last, see `simulate`); a slot whose world is finished hands its outcome in and takes the next job at once, so the
-    batch stays full of live worlds until the queue runs dry. A job's result does not depend on its slot
+    batch whose slot axis comes last, see `simulate`); a slot whose world is finished hands its outcome
+    in and takes the next job at the next refill, so the batch stays full of live worlds until the queue
+    runs dry. A job's result does not depend on its slot
     or on when it starts: each starts from `init_state` and `step` freezes it once finished.
     """
     TRACE_COUNT["chunk"] += 1
