@@ -36,6 +36,13 @@ def test_same_seed_gives_byte_identical_runs_csv(tmp_path):
     assert set(summary["paired"]["all worlds"]) >= {"mean_gain", "ci95", "orbital_faster"}
 
 
+def test_x64_survey_runs_in_float64(tmp_path):
+    """`--x64` once crashed in the queue loop (int64 job counters against its int32 carry)."""
+    status, out = _run(tmp_path, "x64", "--worlds", "4", "--x64")
+    assert status == 0
+    assert json.loads((out / "summary.json").read_text())["run"]["dtype"] == "float64"
+
+
 def test_chunk_size_does_not_change_per_world_results():
     base = Params(t_max=100.0)
     configs = survey.make_configs(base, ["orbital", "reactive"])
