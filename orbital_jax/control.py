@@ -67,12 +67,11 @@ def attraction_law(p, heading, target, params):
 
 def saturate(v, w, params):
     """Scale (v, w) by one factor so that |v| <= v_max and |w| <= w_max, keeping the direction of (v, w):
-    both are divided by how far the larger of |v|/v_max and |w|/w_max exceeds 1."""
-    excess = jnp.maximum(
-        1.0,
-        jnp.maximum(
-            safe_divide(jnp.abs(v), params.v_max, fallback=jnp.inf),
-            safe_divide(jnp.abs(w), params.w_max, fallback=jnp.inf),
-        ),
-    )
+    both are divided by how far the larger of |v|/v_max and |w|/w_max exceeds 1 (a zero speed imposes no
+    limit, whatever its bound; a nonzero speed with a zero bound stops the robot)."""
+
+    def ratio(speed, bound):
+        return jnp.where(speed == 0, 0.0, safe_divide(jnp.abs(speed), bound, fallback=jnp.inf))
+
+    excess = jnp.maximum(1.0, jnp.maximum(ratio(v, params.v_max), ratio(w, params.w_max)))
     return v / excess, w / excess

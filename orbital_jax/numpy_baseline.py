@@ -249,7 +249,8 @@ def _period(s: dict, c: dict, p: Params) -> dict:
     w = np.where(avoid, w_av, w_at)
     # Divided by the excess, as the JAX code does (docs/method.md step 9).
     v_max, w_max = x.dtype.type(p.v_max), x.dtype.type(p.w_max)
-    excess = np.maximum(1.0, np.maximum(_safe_div(np.abs(v), v_max, np.inf), _safe_div(np.abs(w), w_max, np.inf)))
+    excess = np.maximum(1.0, np.maximum(np.where(v == 0, 0.0, _safe_div(np.abs(v), v_max, np.inf)),
+                                        np.where(w == 0, 0.0, _safe_div(np.abs(w), w_max, np.inf))))
     v, w = v / excess, w / excess
 
     # Step 10: unicycle, explicit Euler.

@@ -8,8 +8,9 @@ import jax.numpy as jnp
 
 @jax.custom_jvp
 def safe_hypot(x, y):
-    """|(x, y)| = sqrt(x² + y²) elementwise, with derivative 0 at x = y = 0 (`jnp.sqrt`'s is infinite
-    there). Vectors are passed as separate components: a trailing axis of length 2 would not vectorise.
+    """|(x, y)| = sqrt(x² + y²) elementwise for floating-point x, y, with derivative 0 at x = y = 0
+    (`jnp.sqrt`'s is infinite there). Vectors are passed as separate components: a trailing axis of
+    length 2 would not vectorise.
     The value is a bare square root, not a double `where`: XLA keeps a square root's result in memory
     for all its readers, where a `where` after it would have every reader recompute x² + y²."""
     return jnp.sqrt(x * x + y * y)

@@ -1,4 +1,4 @@
-"""One control period (`step`) and a whole run (`rollout`) for one world; `vmap` them over worlds.
+"""One control period (`step`) and a whole run (`rollout`) of a world (or of a batch, see below).
 
 `step` follows docs/method.md line by line: perceptions (§2), Algorithm 1, Rule 1, Algorithm 2 with
 eq. 12 and Rules 2–3, the two control laws, saturation, unicycle Euler integration, running metrics.

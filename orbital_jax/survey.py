@@ -97,8 +97,8 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     The chunk is a queue of jobs, every config × every world. `slots` jobs run side by side (`step` on a
     batch whose slot axis comes last, see `simulate`); a slot whose world is finished hands its outcome
     in and takes the next job at the next refill, so the batch stays full of live worlds until the queue
-    runs dry. A job's result does not depend on its slot
-    or on when it starts: each starts from `init_state` and `step` freezes it once finished.
+    runs dry. A job's result does not depend on its slot or on when it starts: each starts from
+    `init_state` and `step` freezes it once finished.
     """
     TRACE_COUNT["chunk"] += 1
     num_configs, num_worlds = params.dt.shape[0], worlds.start.shape[0]

@@ -70,7 +70,11 @@ def num_steps_for(params: Params) -> int:
 
 @_pytree
 class World:
-    """One world: robot start, target and obstacle slots (N fixed; `valid` masks the padding)."""
+    """One world: robot start, target and obstacle slots (N fixed; `valid` masks the padding).
+
+    The shapes below are one world's. A batch of worlds (`worlds.generate`, `stack_worlds`) adds a
+    leading axis; the simulator also takes the batch axes last (`simulate`), as the survey does
+    internally."""
 
     start: Array  # (2,) axle-centre position [m]
     heading: Array  # () initial θ [rad]
@@ -81,6 +85,7 @@ class World:
 
     @property
     def num_slots(self) -> int:
+        """N, for one world or a batch with a leading axis."""
         return self.obstacles.shape[-2]
 
 
@@ -149,7 +154,8 @@ class Metrics:
 
 @_pytree
 class State:
-    """Simulator state of one world between two control periods (docs/method.md)."""
+    """Simulator state of one world between two control periods (docs/method.md); shapes are one
+    world's, batch axes follow them (`simulate`)."""
 
     pose: Array  # (3,) x, y, θ (θ not wrapped)
     t: Array  # int32, periods done

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import orbital_jax as oj
-from orbital_jax import control, orbital, perception, selection
+from orbital_jax import control, orbital, perception, reference, selection
 from orbital_jax.control import CLOCKWISE, COUNTER_CLOCKWISE
 
 SLOTS = 3  # obstacle slots of every constructed world in this module (one compiled rollout)
@@ -460,6 +460,17 @@ def test_saturate():
         assert float(zv) == 0.0 and float(zw) == 0.0
 
 
+@pytest.mark.parametrize("v_max, w_max", [(0.0, 2.0), (0.5, 0.0), (0.0, 0.0)])
+def test_saturate_with_a_zero_limit_follows_the_reference(v_max, w_max):
+    """A zero speed imposes no limit even when its own bound is 0 (it once stopped the other speed)."""
+    params = P.replace(v_max=v_max, w_max=w_max)
+    for v, w in [(0.0, 1.5), (0.3, 0.0), (0.3, 1.5), (0.0, 0.0), (-0.7, -3.0)]:
+        with jax.enable_x64(True):
+            got = control.saturate(jnp.float64(v), jnp.float64(w), params)
+        np.testing.assert_allclose([float(x) for x in got], reference.saturate(v, w, v_max, w_max),
+                                   rtol=1e-12, err_msg=f"{v=} {w=}")
+
+
 # --------------------------------------------------------------------------------------------------
 # Branch-free: no cond/switch in the step; a scan in the rollout
 # --------------------------------------------------------------------------------------------------
@@ -557,6 +568,17 @@ def _pose_jacobian(start, target, obstacles, w, params):
         wv = dataclasses.replace(w, start=a, target=b, obstacles=c)
         return _three_steps(oj.init_state(wv, params), wv, params).pose
     return jax.jacobian(pose, argnums=(0, 1, 2))(start, target, obstacles)
+
+
+def test_safe_hypot_derivative():
+    """Its custom derivative is the length's gradient away from the origin and 0 at it."""
+    from orbital_jax.safe import safe_hypot
+    with jax.enable_x64(True):
+        grad = jax.grad(safe_hypot, argnums=(0, 1))
+        for x, y in [(3.0, -4.0), (1e-3, 2.0), (-0.5, 0.0)]:
+            np.testing.assert_allclose(grad(x, y), jax.grad(jnp.hypot, argnums=(0, 1))(x, y), rtol=1e-12)
+            np.testing.assert_allclose(jax.hessian(safe_hypot)(x, y), jax.hessian(jnp.hypot)(x, y), rtol=1e-9)
+        assert [float(g) for g in grad(0.0, 0.0)] == [0.0, 0.0]
 
 
 @pytest.mark.parametrize("name", ["robot_on_centre", "robot_on_target", "target_on_centre", "all_coincide"])

@@ -10,7 +10,10 @@ import numpy as np
 import pytest
 
 from experiments import survey as cli
-from orbital_jax import Params, num_steps_for, report, rollout, survey, worlds
+import jax.numpy as jnp
+
+from orbital_jax import Params, init_state, num_steps_for, report, rollout, step, survey, worlds
+from orbital_jax.metrics import outcome
 from orbital_jax.types import OUTCOME_NAMES
 from orbital_jax.worldfile import dumps, iter_dumps, params_to_json, world_to_json
 
@@ -34,6 +37,28 @@ def test_same_seed_gives_byte_identical_runs_csv(tmp_path):
     summary = json.loads((a / "summary.json").read_text())
     assert summary["run"]["seed"] == 5 and summary["configs"]["orbital"]["worlds"] == 24
     assert set(summary["paired"]["all worlds"]) >= {"mean_gain", "ci95", "orbital_faster"}
+
+
+def test_batched_step_pairs_each_slot_with_its_world_and_params():
+    """`step` on a batch with the slot axis last, with as many slots as obstacles (so that an obstacle
+    axis taken for the slot axis would still broadcast) and different numbers and flags in every slot,
+    equals the one-world rollouts (float64)."""
+    slots, num_steps = 8, 600
+    base = Params(t_max=60.0)
+    configs = [base.replace(orbital=bool(i % 2), rule1_edge=bool(i % 3), rule2=i % 4 < 2, v_max=0.5 + 0.05 * i,
+                            w_max=1.5 + 0.1 * i, robot_radius=0.6 + 0.05 * i, margin=0.3 + 0.05 * i,
+                            xi=0.2 + 0.02 * i) for i in range(slots)]
+    with jax.enable_x64(True):
+        params = jax.tree.map(lambda *xs: jnp.asarray(np.array(xs)), *configs)
+        batch = jax.tree.map(np.asarray, worlds.generate(1, np.arange(slots), "paper", slots, base))
+        last = jax.tree.map(lambda a: jnp.moveaxis(jnp.asarray(a), 0, -1), batch)
+        run = jax.jit(lambda s: jax.lax.fori_loop(0, num_steps, lambda _, s: step(s, last, params), s))
+        got = outcome(run(init_state(last, params)), last, params)
+        want = jax.vmap(lambda w, p: rollout(w, p, num_steps))(batch, params)
+    for name in OUTCOME_NAMES:
+        np.testing.assert_allclose(np.asarray(getattr(got, name)), np.asarray(getattr(want, name)),
+                                   rtol=1e-9, atol=1e-9, err_msg=name)
+    assert (np.asarray(want.time_avoiding) > 0).sum() >= 6  # the slots did avoid obstacles
 
 
 def test_x64_survey_runs_in_float64(tmp_path):
