@@ -113,12 +113,12 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
         return world, _gather(params, job % num_configs)
 
     job = jnp.where(jnp.arange(slots) < live_jobs, jnp.arange(slots), -1)
-    states = init_state(*inputs(job))
-    blank = jax.tree.map(lambda x: jnp.zeros((jobs,), x.dtype), outcome(states, *inputs(job)))
+    world, p = inputs(job)
+    states = init_state(world, p)
+    blank = jax.tree.map(lambda x: jnp.zeros((jobs,), x.dtype), outcome(states, world, p))
 
-    def body(carry):
-        states, job, next_job, results, iterations = carry
-        world, p = inputs(job)
+    def body(carry):  # the slots' worlds and params are carried: gathered once per refill
+        states, job, world, p, next_job, results, iterations = carry
         def period(_, s):  # a job stops at num_steps even inside a block of REFILL_EVERY periods
             stepped = step(s, world, p)
             return jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s)
@@ -131,12 +131,13 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
         new_job = next_job + jnp.cumsum(handing_in, dtype=jnp.int32) - 1
         refill = handing_in & (new_job < live_jobs)
         job = jnp.where(handing_in, jnp.where(refill, new_job, -1), job)
-        fresh = init_state(*inputs(job))
-        states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), fresh, states)
-        return states, job, next_job + jnp.sum(handing_in, dtype=jnp.int32), results, iterations + REFILL_EVERY
+        world, p = inputs(job)
+        states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), init_state(world, p), states)
+        next_job = next_job + jnp.sum(handing_in, dtype=jnp.int32)
+        return states, job, world, p, next_job, results, iterations + REFILL_EVERY
 
-    carry = (states, job, jnp.minimum(slots, live_jobs).astype(jnp.int32), blank, jnp.int32(0))
-    _, _, _, results, iterations = jax.lax.while_loop(lambda c: jnp.any(c[1] >= 0), body, carry)
+    carry = (states, job, world, p, jnp.minimum(slots, live_jobs).astype(jnp.int32), blank, jnp.int32(0))
+    *_, results, iterations = jax.lax.while_loop(lambda c: jnp.any(c[1] >= 0), body, carry)
     by_config = jax.tree.map(lambda r: jnp.swapaxes(r.reshape((num_worlds, num_configs) + r.shape[1:]), 0, 1),
                              results)
     return by_config, iterations
