@@ -93,10 +93,10 @@ def bench_numpy(batch, configs, num_steps, repeat=1):
             "live_steps": live, "live_fraction": live / computed, "rate": live / wall}
 
 
-def bench_jax(make, num_worlds, configs, num_steps, devices, slots, chunk, repeat=1):
+def bench_jax(make, num_worlds, configs, num_steps, devices, slots, min_slots, chunk, repeat=1):
     from orbital_jax import survey
 
-    kw = dict(chunk=chunk, progress=False, slots=slots, devices=devices)
+    kw = dict(chunk=chunk, progress=False, slots=slots, min_slots=min_slots, devices=devices)
     started = time.perf_counter()
     survey.run(make, num_worlds, configs, num_steps, **kw)
     first = time.perf_counter() - started
@@ -108,11 +108,12 @@ def bench_jax(make, num_worlds, configs, num_steps, devices, slots, chunk, repea
 
     stats, wall, walls = _timed(run, repeat)
     return {"engine": f"jax x{devices} device(s)", "worlds": num_worlds, "devices": devices, "slots": slots,
+            "min_slots": min_slots,
             "compile_s": first - walls[0], "wall_s": wall, "wall_runs": walls, "live_steps": stats["live_steps"],
             "live_fraction": stats["live_steps"] / stats["slot_steps"], "rate": stats["live_steps"] / wall}
 
 
-def scaling_child(num_worlds: int, modes, slots, chunk) -> dict:
+def scaling_child(num_worlds: int, modes, slots, min_slots, chunk) -> dict:
     """One size of the scaling table (run in its own process)."""
     jax, base, num_steps, configs, worlds = _setup(modes)
     from orbital_jax import survey
@@ -121,7 +122,8 @@ def scaling_child(num_worlds: int, modes, slots, chunk) -> dict:
     stats = {}
     started = time.perf_counter()
     results = survey.run(lambda idx: worlds.generate(0, idx, "paper", 25, base), num_worlds, configs,
-                         num_steps, chunk=chunk, progress=False, slots=slots, devices=devices, stats=stats)
+                         num_steps, chunk=chunk, progress=False, slots=slots, min_slots=min_slots, devices=devices,
+                         stats=stats)
     wall = time.perf_counter() - started
     return {"worlds": num_worlds, "configs": len(configs), "devices": devices, "wall_s": wall,
             "live_steps": stats["live_steps"], "live_fraction": stats["live_steps"] / stats["slot_steps"],
@@ -151,12 +153,13 @@ def _counts(flag: str, text: str) -> list[int]:
 
 
 def slot_sweep(make, num_worlds, configs, num_steps, slot_counts, chunk, repeat) -> list[dict]:
-    """Time per computed slot-step of the 1-device survey at each slot count. On a CPU the time of a step
-    is a fixed kernel-launch cost plus a cost per slot; the sweep shows both (docs/benchmarks.md)."""
+    """Time per computed slot-step of the 1-device survey at each slot count, kept fixed (no halving). On
+    a CPU the time of a step is a fixed kernel-launch cost plus a cost per slot; the sweep shows both
+    (docs/benchmarks.md)."""
     rows = []
     for slots in slot_counts:
-        row = bench_jax(make, num_worlds, configs, num_steps, 1, slots, chunk, repeat)
-        row.pop("compile_s")  # meaningless here: the 64-slot program is already compiled for the main rows
+        row = bench_jax(make, num_worlds, configs, num_steps, 1, slots, None, chunk, repeat)
+        row.pop("compile_s")  # the sweep is about the cost of a step; compile times are the main rows'
         slot_steps = row["live_steps"] / row["live_fraction"]
         row.update(us_per_slot_step=1e6 * row["wall_s"] / slot_steps,
                    us_per_step=1e6 * row["wall_s"] / (slot_steps / slots),
@@ -177,7 +180,8 @@ def main(argv=None) -> int:
     p.add_argument("--modes", default="orbital,reactive")
     p.add_argument("--obstacles", type=int, default=25,
                    help="obstacles per world for the engines and the slot sweep (default 25; scaling keeps 25)")
-    p.add_argument("--slots", type=int, default=128)
+    p.add_argument("--slots", type=int, default=256)
+    p.add_argument("--min-slots", type=int, default=128, help="halve the slots down to this many (default 128)")
     p.add_argument("--chunk", type=int, default=1024)
     p.add_argument("--repeat", type=int, default=3,
                    help="timed runs per engine; the best is reported (default 3)")
@@ -189,16 +193,17 @@ def main(argv=None) -> int:
     p.add_argument("--out", help="write the measurements as JSON here")
     try:
         args = p.parse_args(argv)
-        if min(args.worlds, args.reference_worlds, args.slots, args.chunk, args.repeat, args.obstacles) < 1:
-            raise UsageError("--worlds, --reference-worlds, --slots, --chunk, --repeat and --obstacles must be "
-                             "at least 1")
+        if min(args.worlds, args.reference_worlds, args.slots, args.min_slots, args.chunk, args.repeat,
+               args.obstacles) < 1:
+            raise UsageError("--worlds, --reference-worlds, --slots, --min-slots, --chunk, --repeat and "
+                             "--obstacles must be at least 1")
         sizes, sweep = _counts("--scaling", args.scaling), _counts("--slot-sweep", args.slot_sweep)
     except UsageError as error:
         print(f"orbital-bench: error: {error}", file=sys.stderr)
         return 2
     if args.scaling_child:
         print(json.dumps(scaling_child(args.scaling_child, args.scaling_modes.split(","), args.slots,
-                                       args.chunk)))
+                                       args.min_slots, args.chunk)))
         return 0
 
     jax, base, num_steps, configs, worlds = _setup(args.modes.split(","))
@@ -210,7 +215,8 @@ def main(argv=None) -> int:
     rows.append(bench_numpy(batch, configs, num_steps, args.repeat))
     rows[-1]["peak_rss_mb"] = _peak_rss_mb()
     for d in sorted({1, devices}):
-        rows.append(bench_jax(make, args.worlds, configs, num_steps, d, args.slots, args.chunk, args.repeat))
+        rows.append(bench_jax(make, args.worlds, configs, num_steps, d, args.slots, args.min_slots, args.chunk,
+                              args.repeat))
         rows[-1]["peak_rss_mb"] = _peak_rss_mb()
     best = max(r["rate"] for r in rows[2:])
     report = {
@@ -222,14 +228,15 @@ def main(argv=None) -> int:
     }
     print(_table(rows, ["engine", "worlds", "compile_s", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))
     print(f"JAX / NumPy: {report['ratio_jax_numpy']:.1f}x   JAX / reference: {report['ratio_jax_reference']:.0f}x"
-          f"   ({report['device_kind']}, {devices} device(s), {args.slots} slots per device)")
+          f"   ({report['device_kind']}, {devices} device(s), {args.slots} slots per device, "
+          f"halved down to {args.min_slots})")
     if sweep:
         report["slot_sweep"] = slot_sweep(make, args.worlds, configs, num_steps, sweep, args.chunk, args.repeat)
     if sizes:
         scaling = []
         for n in sizes:
             cmd = [sys.executable, "-m", "experiments.bench", "--scaling-child", str(n), "--scaling-modes",
-                   args.scaling_modes, "--slots", str(args.slots), "--chunk", str(args.chunk)]
+                   args.scaling_modes, "--slots", str(args.slots), "--min-slots", str(args.min_slots), "--chunk", str(args.chunk)]
             done = subprocess.run(cmd, capture_output=True, text=True, check=True)
             scaling.append(json.loads(done.stdout.strip().splitlines()[-1]))
             print(_table(scaling[-1:], ["worlds", "configs", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))

@@ -30,8 +30,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
                    help="sweep a Params field; several --sweep flags make a grid")
     p.add_argument("--chunk", type=int, default=1024, help="worlds per compiled chunk (default 1024)")
-    p.add_argument("--slots", type=int, default=128,
-                   help="jobs (world × config) run side by side on each device (default 128)")
+    p.add_argument("--slots", type=int, default=256,
+                   help="jobs (world × config) run side by side on each device (default 256)")
+    p.add_argument("--min-slots", type=int, default=128,
+                   help="halve the slots down to this many as a chunk's queue runs dry (default 128)")
     p.add_argument("--devices", type=int, default=0,
                    help="devices to shard the worlds over (default 0: all; on a CPU, one per core)")
     p.add_argument("--x64", action="store_true", help="run in float64 (default float32)")
@@ -78,8 +80,8 @@ def _configure(args):
         raise UsageError(f"--obstacles must be at least 1, got {args.obstacles}")
     if args.chunk < 1:
         raise UsageError(f"--chunk must be at least 1, got {args.chunk}")
-    if args.slots < 1:
-        raise UsageError(f"--slots must be at least 1, got {args.slots}")
+    if args.slots < 1 or args.min_slots < 1:
+        raise UsageError(f"--slots and --min-slots must be at least 1, got {args.slots} and {args.min_slots}")
     import jax
 
     available = len(jax.local_devices())
@@ -147,6 +149,7 @@ def _summary(configs, results, fig11_gain, args, base, wall, num_worlds) -> dict
             "dtype": "float64" if args.x64 else "float32",
             "chunk": args.chunk,
             "slots": args.slots,
+            "min_slots": args.min_slots,
             "devices": args.devices,
             "params": params_to_json(base),
             "jax_version": jax.__version__,
@@ -193,7 +196,7 @@ def _fig11_gain(configs, base, num_steps, args, dtype):
     pair = make_configs(base, ["orbital", "reactive"])
     world = stack_worlds([scenarios.fig11(base)])
     r = run(slicer(world), 1, pair, num_steps, chunk=args.chunk, dtype=dtype, progress=False,
-            slots=args.slots, devices=args.devices)
+            slots=args.slots, min_slots=args.min_slots, devices=args.devices)
     if not r["reached"].all():
         return None
     return float(1 - r["time_to_target"][0, 0] / r["time_to_target"][1, 0])
@@ -235,7 +238,7 @@ def _run_share(args, world_chunk, num_worlds, configs, num_steps, dtype):
     load = {}
     results = run(lambda idx: world_chunk(mine[idx]), len(mine), configs, num_steps, chunk=args.chunk,
                   dtype=dtype, progress=not args.no_progress and rank == 0, slots=args.slots,
-                  devices=args.devices, stats=load) if len(mine) else None
+                  min_slots=args.min_slots, devices=args.devices, stats=load) if len(mine) else None
     if count == 1:
         return results, load
     padded = {k: np.zeros((len(configs), share), v.dtype) for k, v in (results or {}).items()}

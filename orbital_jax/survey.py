@@ -89,16 +89,29 @@ def _slots_last(tree):
 REFILL_EVERY = 32
 
 
-@partial(jax.jit, static_argnames=("num_steps", "slots"))
-def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slots: int):
+def slot_widths(slots: int, min_slots: int | None = None) -> tuple[int, ...]:
+    """The slot counts a chunk runs with: `slots`, then halved each time the queue is dry and half of
+    them would hold every live job, down to `min_slots` (at least 1; None: `slots`, no halving). Each
+    width compiles its own copy of the loop: ~2.5 s each on 2 cores (docs/benchmarks.md)."""
+    widths = [slots]
+    while widths[-1] // 2 >= max(min_slots or slots, 1):
+        widths.append(widths[-1] // 2)
+    return tuple(widths)
+
+
+@partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots"))
+def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slots: int,
+                   min_slots: int | None = None):
     """Outcomes (configs, worlds) of one chunk whose first `num_valid` worlds are real (the rest is
-    padding and is not run), and the number of loop iterations.
+    padding and is not run), and the number of periods run at each of the `slot_widths`.
 
     The chunk is a queue of jobs, every config × every world. `slots` jobs run side by side (`step` on a
     batch whose slot axis comes last, see `simulate`); a slot whose world is finished hands its outcome
     in and takes the next job at the next refill, so the batch stays full of live worlds until the queue
-    runs dry. A job's result does not depend on its slot or on when it starts: each starts from
-    `init_state` and `step` freezes it once finished.
+    runs dry. From then on the live jobs are packed into half as many slots whenever they fit
+    (`slot_widths`), so the chunk's last, longest jobs do not keep a full batch busy. A job's result does
+    not depend on its slot or on when it starts: each starts from `init_state` and `step` freezes it
+    once finished.
     """
     TRACE_COUNT["chunk"] += 1
     num_configs, num_worlds = params.dt.shape[0], worlds.start.shape[0]
@@ -112,13 +125,8 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
         world = jax.tree.map(lambda a: jnp.take(a, job // num_configs, axis=-1), columns)
         return world, _gather(params, job % num_configs)
 
-    job = jnp.where(jnp.arange(slots) < live_jobs, jnp.arange(slots), -1)
-    world, p = inputs(job)
-    states = init_state(world, p)
-    blank = jax.tree.map(lambda x: jnp.zeros((jobs,), x.dtype), outcome(states, world, p))
-
     def body(carry):  # the slots' worlds and params are carried: gathered once per refill
-        states, job, world, p, next_job, results, iterations = carry
+        (states, job, world, p), next_job, results, periods = carry
         def period(_, s):  # a job stops at num_steps even inside a block of REFILL_EVERY periods
             stepped = step(s, world, p)
             return jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s)
@@ -134,13 +142,33 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
         world, p = inputs(job)
         states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), init_state(world, p), states)
         next_job = next_job + jnp.sum(handing_in, dtype=jnp.int32)
-        return states, job, world, p, next_job, results, iterations + REFILL_EVERY
+        return (states, job, world, p), next_job, results, periods + REFILL_EVERY
 
-    carry = (states, job, world, p, jnp.minimum(slots, live_jobs).astype(jnp.int32), blank, jnp.int32(0))
-    *_, results, iterations = jax.lax.while_loop(lambda c: jnp.any(c[1] >= 0), body, carry)
+    widths = slot_widths(slots, min_slots)
+    job = jnp.where(jnp.arange(slots) < live_jobs, jnp.arange(slots), -1)
+    world, p = inputs(job)
+    states = init_state(world, p)
+    blank = jax.tree.map(lambda x: jnp.zeros((jobs,), x.dtype), outcome(states, world, p))
+    carry = ((states, job, world, p), jnp.minimum(slots, live_jobs).astype(jnp.int32), blank, jnp.int32(0))
+    periods = []
+    for narrower in widths[1:] + (0,):
+        def running(carry, narrower=narrower):  # some job is live, and they do not all fit `narrower` slots
+            job, next_job = carry[0][1], carry[1]
+            return jnp.any(job >= 0) & ((next_job < live_jobs) | (jnp.sum(job >= 0) > narrower))
+
+        in_slots, next_job, results, count = jax.lax.while_loop(running, body, carry)
+        periods.append(count)
+        if narrower:  # the queue is dry: keep the live slots (stably, first) and drop the others
+            in_slots = _slot_gather(in_slots, jnp.argsort(in_slots[1] < 0, stable=True)[:narrower])
+        carry = (in_slots, next_job, results, jnp.int32(0))
     by_config = jax.tree.map(lambda r: jnp.swapaxes(r.reshape((num_worlds, num_configs) + r.shape[1:]), 0, 1),
                              results)
-    return by_config, iterations
+    return by_config, jnp.stack(periods)
+
+
+def _slot_gather(tree, index):
+    """The slots `index` of every leaf of a batch whose slot axis is last."""
+    return jax.tree.map(lambda a: jnp.take(a, index, axis=-1), tree)
 
 
 def _pad(batch: World, size: int) -> World:
@@ -152,15 +180,15 @@ def _pad(batch: World, size: int) -> World:
 
 
 @functools.lru_cache(maxsize=None)
-def _sharded_chunk(devices: int, num_steps: int, slots: int):
+def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int):
     """`evaluate_chunk` on `devices` devices at once: the chunk's worlds are split into one queue per
     device along a 1-D mesh (`shard_map`), each device running its own loop with no communication."""
     mesh = jax.make_mesh((devices,), ("worlds",), axis_types=(jax.sharding.AxisType.Auto,),
                          devices=jax.local_devices()[:devices])
 
     def per_device(worlds, params, num_valid):
-        out, iterations = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots)
-        return jax.tree.map(lambda a: a[None], out), iterations[None]
+        out, periods = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots, min_slots)
+        return jax.tree.map(lambda a: a[None], out), periods[None]
 
     spec = P("worlds")
     # check_vma=False: the queue loop starts from constants (replicated) and carries per-device values.
@@ -176,29 +204,32 @@ def run(
     chunk: int = 1024,
     dtype=np.float32,
     progress: bool = True,
-    slots: int = 128,
+    slots: int = 256,
+    min_slots: int | None = 128,
     devices: int = 1,
     stats: dict | None = None,
 ) -> dict[str, np.ndarray]:
     """Evaluate `num_worlds` worlds (built chunk by chunk by `world_chunk(indices)`) under every config.
 
     Each chunk is sharded over `devices` devices along the world axis (`shard_map` over a 1-D mesh; on a
-    CPU, host devices, one per core), each device serving its part with `slots` jobs side by side. A step
-    launches about fifty kernels whatever the slot count, so more slots spread that cost, while a chunk
-    runs out of jobs sooner (fewer live slots at its end): 128 slots and chunks of 1024 worlds are the
-    default on 2 cores (docs/benchmarks.md). Only the per-world outcomes are kept: memory is bounded by the
+    CPU, host devices, one per core), each device serving its part with `slots` jobs side by side, halved
+    down to `min_slots` as its queue runs dry (`slot_widths`). A step launches about fifty kernels
+    whatever the slot count, so more slots spread that cost, while a chunk runs out of jobs sooner (fewer
+    live slots at its end): 256 slots halved to 128 and chunks of 1024 worlds are the default on 2 cores
+    (docs/benchmarks.md). Only the per-world outcomes are kept: memory is bounded by the
     chunk, whatever `num_worlds`.
     Returns the Outcome fields as numpy arrays (len(configs), num_worlds); `stats`, if given, receives
     the computed slot-steps and the live world-steps.
     """
-    if chunk < 1 or slots < 1:
-        raise ValueError(f"chunk and slots must be at least 1, got {chunk} and {slots}")
+    if chunk < 1 or slots < 1 or (min_slots is not None and min_slots < 1):
+        raise ValueError(f"chunk, slots and min_slots must be at least 1, got {chunk}, {slots} and {min_slots}")
     if not 1 <= devices <= len(jax.local_devices()):
         raise ValueError(f"--devices {devices}: this process has {len(jax.local_devices())} device(s)")
     params = jax.tree.map(jnp.asarray, stack_params(configs, dtype))
     part = -(-chunk // devices)  # worlds per device and chunk
     width = min(slots, part * len(configs))
-    evaluate = _sharded_chunk(devices, num_steps, width)
+    evaluate = _sharded_chunk(devices, num_steps, width, min_slots)
+    widths = np.array(slot_widths(width, min_slots))
 
     results = {name: [] for name in OUTCOME_NAMES}
     bar = tqdm(total=num_worlds, unit="world", disable=not progress, desc="survey")
@@ -208,12 +239,12 @@ def run(
         batch = _pad(jax.tree.map(lambda a: a.astype(dtype) if a.dtype.kind == "f" else a, batch), part * devices)
         split = jax.tree.map(lambda a: a.reshape((devices, part) + a.shape[1:]), batch)
         num_valid = np.clip(len(indices) - part * np.arange(devices), 0, part).astype(np.int32)
-        out, iterations = jax.device_get(evaluate(split, params, num_valid))
+        out, periods = jax.device_get(evaluate(split, params, num_valid))
         # (devices, configs, part) -> (configs, worlds of the chunk)
         out = {n: np.moveaxis(np.asarray(getattr(out, n)), 0, 1).reshape(len(configs), -1)[:, : len(indices)]
                for n in OUTCOME_NAMES}
         if stats is not None:
-            stats["slot_steps"] = stats.get("slot_steps", 0) + int(np.sum(iterations)) * width
+            stats["slot_steps"] = stats.get("slot_steps", 0) + int(np.sum(periods.astype(np.int64) * widths))
             stats["live_steps"] = stats.get("live_steps", 0) + int(out["steps"].sum())
         for name in OUTCOME_NAMES:
             results[name].append(out[name])

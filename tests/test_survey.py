@@ -87,7 +87,7 @@ def test_survey_slots_match_one_world_rollouts():
     num_steps = num_steps_for(base)
     with jax.enable_x64(True):
         batch = jax.tree.map(np.asarray, worlds.generate(5, np.arange(12), "paper", 25, base))
-        got = survey.run(survey.slicer(batch), 12, configs, num_steps, chunk=12, slots=8,
+        got = survey.run(survey.slicer(batch), 12, configs, num_steps, chunk=12, slots=8, min_slots=2,
                          dtype=np.float64, progress=False)
         for c, config in enumerate(configs):
             want = jax.vmap(lambda w: rollout(w, config.params, num_steps))(batch)
@@ -95,6 +95,24 @@ def test_survey_slots_match_one_world_rollouts():
                 np.testing.assert_allclose(got[name][c], np.asarray(getattr(want, name)), rtol=1e-9, atol=1e-9,
                                            err_msg=f"{config.mode} {name}")
     assert got["steps"].min() < num_steps  # some worlds finish early: slots were refilled
+
+
+def test_halving_the_slots_keeps_every_result_and_computes_fewer_slot_steps():
+    """As the queue runs dry the live jobs move into half as many slots (16 → 8 → 4 → 2): the same
+    outcomes, bit for bit, for fewer computed slot-steps."""
+    assert survey.slot_widths(16, 2) == (16, 8, 4, 2) and survey.slot_widths(16) == (16,)
+    base = Params(t_max=100.0)
+    configs = survey.make_configs(base, ["orbital", "reactive"])
+    make = lambda idx: worlds.generate(4, idx, "paper", 25, base)  # noqa: E731
+    fixed, halved = {}, {}
+    a = survey.run(make, 20, configs, num_steps_for(base), chunk=20, slots=16, min_slots=None, progress=False,
+                   stats=fixed)
+    b = survey.run(make, 20, configs, num_steps_for(base), chunk=20, slots=16, min_slots=2, progress=False,
+                   stats=halved)
+    for name in a:
+        np.testing.assert_array_equal(a[name], b[name], err_msg=name)
+    assert fixed["live_steps"] == halved["live_steps"] == a["steps"].sum()
+    assert halved["slot_steps"] < fixed["slot_steps"]
 
 
 def test_survey_compiles_once_for_repeated_calls_with_the_same_shapes():
