@@ -11,6 +11,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
+from . import trig
 from .safe import safe_divide
 
 CLOCKWISE = 1.0
@@ -36,7 +37,7 @@ def desired_heading(rel, rc, direction):
 
 def heading_vector(theta):
     """h = (cos θ, sin θ): the robot's heading as a unit vector, formed once per period for both laws."""
-    return jnp.stack([jnp.cos(theta), jnp.sin(theta)])
+    return jnp.stack(trig.cos_sin(theta))
 
 
 def avoidance_law(rel, heading, rc, direction, params):
@@ -50,7 +51,7 @@ def avoidance_law(rel, heading, rc, direction, params):
     f, f_dot = jax.jvp(lambda r: limit_cycle(r, rc, direction), (rel,), (params.speed * heading,))
     norm2 = f[0] * f[0] + f[1] * f[1]
     fx, fy = jnp.where(norm2 > 0, f[0], 1.0), jnp.where(norm2 > 0, f[1], 0.0)
-    theta_e = jnp.arctan2(heading[0] * fy - heading[1] * fx, heading[0] * fx + heading[1] * fy)
+    theta_e = trig.atan2(heading[0] * fy - heading[1] * fx, heading[0] * fx + heading[1] * fy)
     theta_d_dot = safe_divide(f[0] * f_dot[1] - f[1] * f_dot[0], norm2)
     return params.speed, theta_d_dot + params.k_p * theta_e, theta_e
 

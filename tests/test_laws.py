@@ -501,10 +501,10 @@ def test_step_is_branch_free_and_rollout_scans():
     w = world([0.0, 0.0], [10.0, 0.0], [[5.0, 0.5, 0.8], [7.0, -1.0, 0.5]])
     state = oj.init_state(w, P)
     names = _primitives(jax.make_jaxpr(oj.step)(state, w, P).jaxpr)
-    assert "atan2" in names and "select_n" in names  # the walker reached the law
+    assert {"sqrt", "round", "select_n"} <= names  # the walker reached the laws (`trig.cos_sin` rounds)
     assert not {"cond", "switch", "while"} & names, names
     roll = _primitives(jax.make_jaxpr(lambda w, p: oj.rollout(w, p, 5))(w, P).jaxpr)
-    assert "scan" in roll and "atan2" in roll
+    assert "scan" in roll and "round" in roll
     assert not {"cond", "switch"} & roll
 
 
