@@ -113,6 +113,65 @@ def bench_jax(make, num_worlds, configs, num_steps, devices, slots, min_slots, c
             "live_fraction": stats["live_steps"] / stats["slot_steps"], "rate": stats["live_steps"] / wall}
 
 
+def _share(num_worlds: int, count: int, rank: int) -> np.ndarray:
+    """Process `rank`'s contiguous block of the world indices, as `orbital-survey` splits them."""
+    share = -(-num_worlds // count)
+    return np.arange(min(rank * share, num_worlds), min((rank + 1) * share, num_worlds))
+
+
+def process_child(args) -> None:
+    """One of `bench_processes`' processes (pinned to its core by `main`): compile on its share, say
+    "ready", wait for the parent's go, then time its runs and print them as JSON."""
+    jax, base, num_steps, configs, worlds = _setup(args.modes.split(","))
+    from orbital_jax import survey
+
+    mine = _share(args.worlds, args.processes, args.process_child)
+    batch = jax.tree.map(np.asarray, worlds.generate(0, mine, "paper", args.obstacles, base))
+    row = {}
+    if len(mine):
+        row = bench_jax(survey.slicer(batch), len(mine), configs, num_steps, 1, args.slots, args.min_slots,
+                        args.chunk, 1)  # the compile
+    print("ready", flush=True)
+    sys.stdin.readline()
+    if len(mine):
+        row = bench_jax(survey.slicer(batch), len(mine), configs, num_steps, 1, args.slots, args.min_slots,
+                        args.chunk, args.repeat) | {"compile_s": row["compile_s"]}
+    print(json.dumps(row | {"peak_rss_mb": _peak_rss_mb()}), flush=True)
+
+
+def bench_processes(args, count: int) -> dict:
+    """The JAX survey as `--processes` processes pinned one per core, each on its share of the worlds
+    (what `orbital-survey --processes` runs). All compile first; then they time their runs at the same
+    time, and each repeat's wall time is that of the slowest process."""
+    cores = sorted(os.sched_getaffinity(0))[:count]
+    flags = ["--worlds", str(args.worlds), "--modes", args.modes, "--obstacles", str(args.obstacles),
+             "--slots", str(args.slots), "--min-slots", str(args.min_slots), "--chunk", str(args.chunk),
+             "--repeat", str(args.repeat), "--processes", str(len(cores))]
+    children = [subprocess.Popen([sys.executable, "-m", "experiments.bench", *flags, "--process-child", str(rank),
+                                  "--pin-core", str(core)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                for rank, core in enumerate(cores)]
+    try:
+        for c in children:
+            if c.stdout.readline().strip() != "ready":
+                raise RuntimeError("a benchmark process failed before it was ready")
+        for c in children:
+            c.stdin.write("go\n")
+            c.stdin.flush()
+        rows = [json.loads(c.stdout.readline()) for c in children]
+    finally:
+        for c in children:
+            if c.poll() is None:
+                c.kill()
+            c.wait()
+    rows = [r for r in rows if "wall_runs" in r]
+    walls = [max(r["wall_runs"][i] for r in rows) for i in range(args.repeat)]
+    live, slot_steps = sum(r["live_steps"] for r in rows), sum(r["live_steps"] / r["live_fraction"] for r in rows)
+    return {"engine": f"jax x{len(cores)} pinned process(es)", "worlds": args.worlds, "processes": len(cores),
+            "slots": args.slots, "min_slots": args.min_slots, "compile_s": max(r["compile_s"] for r in rows),
+            "wall_s": min(walls), "wall_runs": walls, "live_steps": live, "live_fraction": live / slot_steps,
+            "rate": live / min(walls), "peak_rss_mb": max(r["peak_rss_mb"] for r in rows)}
+
+
 def scaling_child(num_worlds: int, modes, slots, min_slots, chunk) -> dict:
     """One size of the scaling table (run in its own process)."""
     jax, base, num_steps, configs, worlds = _setup(modes)
@@ -132,14 +191,10 @@ def scaling_child(num_worlds: int, modes, slots, min_slots, chunk) -> dict:
 
 
 def _table(rows, keys) -> str:
-    lines = ["  ".join(f"{k:>14}" for k in keys)]
-    for r in rows:
-        cells = []
-        for k in keys:
-            v = r.get(k, "")
-            cells.append(f"{v:>14.4g}" if isinstance(v, float) else f"{str(v):>14}")
-        lines.append("  ".join(cells))
-    return "\n".join(lines)
+    cells = [[f"{r.get(k, ''):.4g}" if isinstance(r.get(k), float) else str(r.get(k, "")) for k in keys]
+             for r in rows]
+    widths = [max(14, len(k), *(len(row[i]) for row in cells)) for i, k in enumerate(keys)]
+    return "\n".join("  ".join(f"{c:>{w}}" for c, w in zip(line, widths)) for line in [list(keys), *cells])
 
 
 def _counts(flag: str, text: str) -> list[int]:
@@ -171,9 +226,8 @@ def slot_sweep(make, num_worlds, configs, num_steps, slot_counts, chunk, repeat)
 
 
 def main(argv=None) -> int:
-    from experiments.survey import use_all_cpu_cores
+    from experiments.survey import pin_to_core, use_all_cpu_cores
 
-    use_all_cpu_cores()
     p = Parser(prog="orbital-bench", description=__doc__.splitlines()[0])
     p.add_argument("--worlds", type=int, default=1000, help="worlds for NumPy and JAX (default 1000)")
     p.add_argument("--reference-worlds", type=int, default=10, help="worlds for the plain reference")
@@ -189,7 +243,12 @@ def main(argv=None) -> int:
     p.add_argument("--slot-sweep", default="",
                    help="comma-separated slot counts: time per slot-step of the 1-device survey at each")
     p.add_argument("--scaling-modes", default="orbital,reactive")
+    p.add_argument("--processes", type=int, default=0,
+                   help="also time the survey as this many processes pinned one per core (default 0: one per "
+                        "core when there are several; 1: not)")
     p.add_argument("--scaling-child", type=int, help=argparse.SUPPRESS)
+    p.add_argument("--process-child", type=int, help=argparse.SUPPRESS)
+    p.add_argument("--pin-core", type=int, help=argparse.SUPPRESS)
     p.add_argument("--out", help="write the measurements as JSON here")
     try:
         args = p.parse_args(argv)
@@ -198,9 +257,18 @@ def main(argv=None) -> int:
             raise UsageError("--worlds, --reference-worlds, --slots, --min-slots, --chunk, --repeat and "
                              "--obstacles must be at least 1")
         sizes, sweep = _counts("--scaling", args.scaling), _counts("--slot-sweep", args.slot_sweep)
+        cores = len(os.sched_getaffinity(0))
+        if not 0 <= args.processes <= cores:
+            raise UsageError(f"--processes {args.processes}: must be in [0, {cores}] (the cores available)")
+        if args.pin_core is not None:  # a process of bench_processes
+            pin_to_core(args.pin_core)
     except UsageError as error:
         print(f"orbital-bench: error: {error}", file=sys.stderr)
         return 2
+    use_all_cpu_cores()
+    if args.process_child is not None:
+        process_child(args)
+        return 0
     if args.scaling_child:
         print(json.dumps(scaling_child(args.scaling_child, args.scaling_modes.split(","), args.slots,
                                        args.min_slots, args.chunk)))
@@ -218,6 +286,11 @@ def main(argv=None) -> int:
         rows.append(bench_jax(make, args.worlds, configs, num_steps, d, args.slots, args.min_slots, args.chunk,
                               args.repeat))
         rows[-1]["peak_rss_mb"] = _peak_rss_mb()
+    processes = args.processes or cores
+    one_core = None
+    if processes > 1 and jax.default_backend() == "cpu":  # one process on one core, then one per core
+        one_core, many = (bench_processes(args, count) for count in (1, processes))
+        rows += [one_core, many]
     best = max(r["rate"] for r in rows[2:])
     report = {
         "device_kind": jax.devices()[0].device_kind, "backend": jax.default_backend(),
@@ -225,8 +298,12 @@ def main(argv=None) -> int:
         "obstacles": args.obstacles,
         "num_steps": num_steps, "rows": rows,
         "ratio_jax_numpy": best / rows[1]["rate"], "ratio_jax_reference": best / rows[0]["rate"],
+        # NumPy runs on one core: the same comparison core for core
+        "ratio_jax_numpy_one_core": one_core["rate"] / rows[1]["rate"] if one_core else None,
     }
     print(_table(rows, ["engine", "worlds", "compile_s", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))
+    if one_core:
+        print(f"JAX / NumPy on one core each: {report['ratio_jax_numpy_one_core']:.1f}x")
     print(f"JAX / NumPy: {report['ratio_jax_numpy']:.1f}x   JAX / reference: {report['ratio_jax_reference']:.0f}x"
           f"   ({report['device_kind']}, {devices} device(s), {args.slots} slots per device, "
           f"halved down to {args.min_slots})")

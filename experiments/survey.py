@@ -11,6 +11,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import sys
 import time
 
@@ -45,6 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--coordinator", metavar="HOST:PORT", help="multi-process run: address of process 0")
     p.add_argument("--num-processes", type=int, default=1, help="multi-process run: number of processes")
     p.add_argument("--process-id", type=int, default=0, help="multi-process run: this process's rank")
+    p.add_argument("--processes", type=int, default=1,
+                   help="run as this many local processes, one per CPU core (default 1; see README)")
+    p.add_argument("--pin-core", type=int, help=argparse.SUPPRESS)  # set by --processes for each child
     return p
 
 
@@ -211,6 +215,18 @@ def use_all_cpu_cores() -> None:
         os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
 
 
+def pin_to_core(core: int) -> None:
+    """Pin this process to one core with one XLA host device (a `--processes` child), whatever XLA_FLAGS
+    it inherited: a second host device on the same core slows the first by 1.8× (docs/benchmarks.md).
+    Must run before JAX starts."""
+    try:
+        os.sched_setaffinity(0, {core})
+    except (OSError, ValueError) as error:
+        raise UsageError(f"--pin-core {core}: {error}") from None
+    flags = re.sub(r"--xla_force_host_platform_device_count=\S*", "", os.environ.get("XLA_FLAGS", ""))
+    os.environ["XLA_FLAGS"] = f"{flags.strip()} --xla_force_host_platform_device_count=1".strip()
+
+
 def _start_distributed(args) -> None:
     """Join a multi-process run (jax.distributed) when --coordinator is given."""
     if args.coordinator is None:
@@ -250,10 +266,62 @@ def _run_share(args, world_chunk, num_worlds, configs, num_steps, dtype):
     return merged, {"live_steps": int(totals[:, 0].sum()), "slot_steps": int(totals[:, 1].sum())}
 
 
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _check_local_processes(args) -> list[int]:
+    """The cores the --processes children are pinned to, one each; bad combinations are usage errors."""
+    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
+    if not cores:
+        raise UsageError("--processes needs a Linux host (CPU affinity)")
+    if not 1 <= args.processes <= len(cores):
+        raise UsageError(f"--processes {args.processes}: must be in [1, {len(cores)}] (the cores available)")
+    if args.coordinator is not None:
+        raise UsageError("--processes starts its own processes: give it or --coordinator, not both")
+    if args.devices > 1:
+        raise UsageError("--processes runs one device per process: leave --devices out")
+    return cores[: args.processes]
+
+
+def _run_local_processes(argv, cores) -> int:
+    """Rerun this command as one jax.distributed process per core, each pinned to its core and using one
+    device; process 0 writes the outputs. On a CPU this is faster than one host device per core in one
+    process, whose devices share XLA's thread pool across the cores (docs/benchmarks.md). The first
+    process to fail stops the others."""
+    import subprocess
+
+    address = f"127.0.0.1:{_free_port()}"
+    children = [subprocess.Popen([sys.executable, "-m", "experiments.survey", *argv, "--processes", "1",
+                                  "--devices", "1", "--pin-core", str(core), "--coordinator", address,
+                                  "--num-processes", str(len(cores)), "--process-id", str(rank)])
+                for rank, core in enumerate(cores)]
+    try:
+        while True:
+            codes = [c.poll() for c in children]
+            failed = [code for code in codes if code]
+            if failed or all(code == 0 for code in codes):
+                return failed[0] if failed else 0
+            time.sleep(0.05)
+    finally:
+        for c in children:
+            if c.poll() is None:
+                c.kill()
+            c.wait()
+
+
 def main(argv=None) -> int:
-    use_all_cpu_cores()
+    argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = build_parser().parse_args(argv)
+        if args.pin_core is not None:  # a --processes child
+            pin_to_core(args.pin_core)
+        use_all_cpu_cores()
+        cores = _check_local_processes(args) if args.processes > 1 else None
         _start_distributed(args)
         if args.x64:
             import jax
@@ -270,6 +338,8 @@ def main(argv=None) -> int:
     except UsageError as error:
         print(f"orbital-survey: error: {error}", file=sys.stderr)
         return 2
+    if cores:  # every input checked here once: the children will not fail on it
+        return _run_local_processes(argv, cores)
 
     import jax
 

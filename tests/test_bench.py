@@ -4,6 +4,7 @@ is asserted: timings belong in docs/benchmarks.md)."""
 from __future__ import annotations
 
 import json
+import os
 
 from experiments import bench
 
@@ -22,6 +23,11 @@ def test_bench_reports_every_engine_and_the_scaling_table(tmp_path, capsys):
     jax_rows = [r for r in report["rows"] if r["engine"].startswith("jax")]
     assert all(0 < r["live_fraction"] <= 1 and "compile_s" in r for r in jax_rows)
     assert report["ratio_jax_numpy"] > 0 and report["ratio_jax_reference"] > 0
+    if os.cpu_count() > 1 and len(os.sched_getaffinity(0)) > 1:  # pinned processes, each on its share
+        pinned = [r for r in jax_rows if "pinned" in r["engine"]]
+        assert [r["processes"] for r in pinned] == [1, len(os.sched_getaffinity(0))]
+        assert all(r["live_steps"] == jax_rows[0]["live_steps"] for r in pinned)  # the same worlds, all run
+        assert report["ratio_jax_numpy_one_core"] == pinned[0]["rate"] / report["rows"][1]["rate"]
     assert report["scaling"][0]["worlds"] == 8 and report["scaling"][0]["peak_rss_mb"] > 0
     sweep = report["slot_sweep"]
     assert [r["slots"] for r in sweep] == [2, 4] and all(r["devices"] == 1 for r in sweep)
@@ -36,4 +42,5 @@ def test_bench_rejects_bad_counts(capsys):
     assert bench.main(["--repeat", "0"]) == 2
     assert bench.main(["--slot-sweep", "64,0"]) == 2
     assert bench.main(["--obstacles", "0"]) == 2
-    assert len(capsys.readouterr().err.strip().splitlines()) == 5
+    assert bench.main(["--processes", "999"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 6

@@ -5,10 +5,13 @@ process per rank."""
 
 from __future__ import annotations
 
+import json
 import os
 import socket
 import subprocess
 import sys
+
+import pytest
 
 RUN = ["--worlds", "24", "--param", "t_max=80", "--no-progress", "--chunk", "16"]
 
@@ -46,3 +49,13 @@ def test_two_processes_merge_into_the_single_process_result(tmp_path):
     _finish(_survey(tmp_path / "single", devices=1))
     assert (tmp_path / "multi" / "runs.csv").read_bytes() == (tmp_path / "single" / "runs.csv").read_bytes()
     assert not (tmp_path / "multi" / ".tmp-runs.csv").exists()
+
+
+def test_local_processes_pinned_one_per_core_match_one_process(tmp_path):
+    """`--processes 2` starts two jax.distributed processes on this machine, one per core."""
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("needs two cores")
+    _finish(_survey(tmp_path / "pinned", "--processes", "2", devices=1))
+    _finish(_survey(tmp_path / "single", devices=1))
+    assert (tmp_path / "pinned" / "runs.csv").read_bytes() == (tmp_path / "single" / "runs.csv").read_bytes()
+    assert json.loads((tmp_path / "pinned" / "summary.json").read_text())["run"]["processes"] == 2

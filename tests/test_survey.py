@@ -226,6 +226,11 @@ def test_bad_world_file_is_rejected_with_one_line(tmp_path, capsys, case):
     (["--worlds", "ten"], "invalid int value"),
     (["--worlds-file", "/nonexistent.json"], "cannot read"),
     (["--compare", "/nonexistent.csv"], "no such file"),
+    (["--slots", "0"], "--slots and --min-slots must be at least 1"),
+    (["--processes", "999"], "--processes 999: must be in [1,"),
+    (["--processes", "2", "--coordinator", "localhost:1"], "not both"),
+    (["--processes", "2", "--devices", "2"], "leave --devices out"),
+    (["--processes", "2", "--worlds", "0"], "--worlds must be at least 1"),  # checked before starting any
 ])
 def test_bad_flags_are_rejected_with_one_line(tmp_path, capsys, argv, expect):
     _rejected(tmp_path, capsys, argv, expect)
