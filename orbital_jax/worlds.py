@@ -1,7 +1,7 @@
 """Random world families, generated with `jax.random`, vectorised over worlds.
 
 World i of a run is drawn from `fold_in(PRNGKey(seed), i)`, so it is the same whatever the chunk size,
-device count or batch order. Every family keeps the start and the target outside every circle of
+device count, batch order or precision (x64 or not). Every family keeps the start and the target outside every circle of
 influence (an obstacle whose circle holds the target would keep the orbital controller active for ever).
 
 Families (the square is the paper's fig. 11 frame, x and y in [10, 26] m; start and target at opposite
@@ -122,7 +122,12 @@ def generate(seed: int, indices, family: str = "paper", num_obstacles: int = 25,
         raise ValueError(f"unknown family {family!r}; choose one of {', '.join(FAMILIES)}")
     if num_obstacles < 1:
         raise ValueError(f"--obstacles must be at least 1, got {num_obstacles}")
-    return _generate(jnp.uint32(seed), jnp.asarray(indices), params, family, num_obstacles)
+    # Drawn in 32 bits whatever the run's precision, then cast to it: `jax.random` draws other numbers in
+    # float64, and a seed must give the same worlds with and without x64 (float32 values are exact there).
+    with jax.enable_x64(False):
+        batch = _generate(jnp.uint32(seed), jnp.asarray(indices, jnp.int32), params, family, num_obstacles)
+    real = jnp.result_type(float)
+    return jax.tree.map(lambda a: a.astype(real) if jnp.issubdtype(a.dtype, jnp.floating) else a, batch)
 
 
 @partial(jax.jit, static_argnames=("family", "num_obstacles"))

@@ -68,6 +68,18 @@ def test_x64_survey_runs_in_float64(tmp_path):
     assert json.loads((out / "summary.json").read_text())["run"]["dtype"] == "float64"
 
 
+def test_a_seed_gives_the_same_worlds_with_and_without_x64():
+    """`jax.random` draws other numbers in float64: the worlds are drawn in float32 and cast, so that
+    `--x64` reruns the same worlds in higher precision (it once ran other worlds)."""
+    for family in ("paper", "u-trap"):
+        plain = worlds.generate(3, np.arange(4), family)
+        with jax.enable_x64(True):
+            wide = worlds.generate(3, np.arange(4), family)
+            assert wide.obstacles.dtype == np.float64
+        for a, b in zip(jax.tree.leaves(plain), jax.tree.leaves(wide)):
+            np.testing.assert_array_equal(np.asarray(a).astype(np.asarray(b).dtype), np.asarray(b))
+
+
 def test_chunk_size_does_not_change_per_world_results():
     base = Params(t_max=100.0)
     configs = survey.make_configs(base, ["orbital", "reactive"])
