@@ -1,6 +1,8 @@
 """orbital-bench: the plain reference, the vectorised NumPy baseline and the compiled JAX survey on the
-same generated worlds (paper family, 25 obstacles, default Params), in one process; and the scaling of
-the streamed survey to 10^6 worlds, each size in a fresh process so that its peak memory is its own.
+same generated worlds (paper family, 25 obstacles, default Params), in one process, and on a multi-core
+CPU also the survey as 1 and as N processes pinned one per core (what `orbital-survey --processes`
+runs); and the scaling of the streamed survey to 10^6 worlds, each size in a fresh process so that its
+peak memory is its own.
 
     orbital-bench --out docs/bench.json
     orbital-bench --scaling 1000,10000,100000,1000000 --scaling-modes orbital
