@@ -115,26 +115,22 @@ def bench_jax(make, num_worlds, configs, num_steps, devices, slots, min_slots, c
             "live_fraction": stats["live_steps"] / stats["slot_steps"], "rate": stats["live_steps"] / wall}
 
 
-def _share(num_worlds: int, count: int, rank: int) -> np.ndarray:
-    """Process `rank`'s contiguous block of the world indices, as `orbital-survey` splits them."""
-    share = -(-num_worlds // count)
-    return np.arange(min(rank * share, num_worlds), min((rank + 1) * share, num_worlds))
-
-
 def process_child(args) -> None:
     """One of `bench_processes`' processes (pinned to its core by `main`): compile on its share, say
     "ready", wait for the parent's go, then time its runs and print them as JSON."""
     jax, base, num_steps, configs, worlds = _setup(args.modes.split(","))
+    from experiments.survey import world_share
     from orbital_jax import survey
 
-    mine = _share(args.worlds, args.processes, args.process_child)
+    mine = world_share(args.worlds, args.processes, args.process_child)
     batch = jax.tree.map(np.asarray, worlds.generate(0, mine, "paper", args.obstacles, base))
     row = {}
     if len(mine):
         row = bench_jax(survey.slicer(batch), len(mine), configs, num_steps, 1, args.slots, args.min_slots,
                         args.chunk, 1)  # the compile
     print("ready", flush=True)
-    sys.stdin.readline()
+    if not sys.stdin.readline():  # the parent is gone
+        return
     if len(mine):
         row = bench_jax(survey.slicer(batch), len(mine), configs, num_steps, 1, args.slots, args.min_slots,
                         args.chunk, args.repeat) | {"compile_s": row["compile_s"]}
@@ -259,7 +255,7 @@ def main(argv=None) -> int:
             raise UsageError("--worlds, --reference-worlds, --slots, --min-slots, --chunk, --repeat and "
                              "--obstacles must be at least 1")
         sizes, sweep = _counts("--scaling", args.scaling), _counts("--slot-sweep", args.slot_sweep)
-        cores = len(os.sched_getaffinity(0))
+        cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
         if not 0 <= args.processes <= cores:
             raise UsageError(f"--processes {args.processes}: must be in [0, {cores}] (the cores available)")
         if args.pin_core is not None:  # a process of bench_processes

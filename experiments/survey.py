@@ -239,25 +239,33 @@ def _start_distributed(args) -> None:
     jax.distributed.initialize(args.coordinator, args.num_processes, args.process_id)
 
 
+def world_share(num_worlds: int, count: int, rank: int) -> np.ndarray:
+    """Process `rank`'s contiguous block of the global world indices, of `count` processes."""
+    share = -(-num_worlds // count)
+    return np.arange(min(rank * share, num_worlds), min((rank + 1) * share, num_worlds))
+
+
 def _run_share(args, world_chunk, num_worlds, configs, num_steps, dtype):
     """This process's share of the worlds (a contiguous block of global indices), gathered from every
     process into the full (configs, worlds) table, and the slot statistics summed over processes."""
     import jax
     from jax.experimental import multihost_utils
 
-    from orbital_jax.survey import run
+    from orbital_jax.survey import empty_results, run
 
     count, rank = jax.process_count(), jax.process_index()
-    share = -(-num_worlds // count)
-    first = min(rank * share, num_worlds)
-    mine = np.arange(first, min(first + share, num_worlds))
+    mine = world_share(num_worlds, count, rank)
     load = {}
-    results = run(lambda idx: world_chunk(mine[idx]), len(mine), configs, num_steps, chunk=args.chunk,
-                  dtype=dtype, progress=not args.no_progress and rank == 0, slots=args.slots,
-                  min_slots=args.min_slots, devices=args.devices, stats=load) if len(mine) else None
+    if len(mine):
+        results = run(lambda idx: world_chunk(mine[idx]), len(mine), configs, num_steps, chunk=args.chunk,
+                      dtype=dtype, progress=not args.no_progress and rank == 0, slots=args.slots,
+                      min_slots=args.min_slots, devices=args.devices, stats=load)
+    else:  # fewer worlds than processes: this one gathers empty columns of the same types
+        results = empty_results(world_chunk(np.arange(1)), configs, dtype)
     if count == 1:
         return results, load
-    padded = {k: np.zeros((len(configs), share), v.dtype) for k, v in (results or {}).items()}
+    share = -(-num_worlds // count)
+    padded = {k: np.zeros((len(configs), share), v.dtype) for k, v in results.items()}
     for k in padded:
         padded[k][:, : len(mine)] = results[k]
     gathered = multihost_utils.process_allgather(padded)
@@ -274,27 +282,54 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
-def _check_local_processes(args) -> list[int]:
-    """The cores the --processes children are pinned to, one each; bad combinations are usage errors."""
+def _check_process_flags(args) -> None:
+    """Flags that cannot go with --processes (checked before anything else)."""
+    if args.processes < 1:
+        raise UsageError(f"--processes must be at least 1, got {args.processes}")
+    if args.processes > 1 and args.coordinator is not None:
+        raise UsageError("--processes starts its own processes: give it or --coordinator, not both")
+    if args.processes > 1 and args.devices > 1:
+        raise UsageError("--processes runs one device per process: leave --devices out")
+
+
+def _local_cores(count: int) -> list[int]:
+    """The cores the --processes children are pinned to, one each."""
     cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
     if not cores:
         raise UsageError("--processes needs a Linux host (CPU affinity)")
-    if not 1 <= args.processes <= len(cores):
-        raise UsageError(f"--processes {args.processes}: must be in [1, {len(cores)}] (the cores available)")
-    if args.coordinator is not None:
-        raise UsageError("--processes starts its own processes: give it or --coordinator, not both")
-    if args.devices > 1:
-        raise UsageError("--processes runs one device per process: leave --devices out")
-    return cores[: args.processes]
+    if count > len(cores):
+        raise UsageError(f"--processes {count}: this machine has {len(cores)} core(s) for this process")
+    return cores[:count]
+
+
+def _exit_with_parent() -> None:
+    """A --processes child ends when its parent does, however the parent ended (a killed parent runs no
+    cleanup, and jax.distributed makes the child ignore SIGTERM)."""
+    import threading
+
+    parent = os.getppid()
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, daemon=True).start()
 
 
 def _run_local_processes(argv, cores) -> int:
     """Rerun this command as one jax.distributed process per core, each pinned to its core and using one
     device; process 0 writes the outputs. On a CPU this is faster than one host device per core in one
     process, whose devices share XLA's thread pool across the cores (docs/benchmarks.md). The first
-    process to fail stops the others."""
+    process to fail stops the others; so does a SIGTERM or SIGHUP to this one."""
+    import signal
     import subprocess
 
+    def stop(signum, _frame):
+        raise SystemExit(128 + signum)
+
+    for signum in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(signum, stop)
     address = f"127.0.0.1:{_free_port()}"
     children = [subprocess.Popen([sys.executable, "-m", "experiments.survey", *argv, "--processes", "1",
                                   "--devices", "1", "--pin-core", str(core), "--coordinator", address,
@@ -305,7 +340,8 @@ def _run_local_processes(argv, cores) -> int:
             codes = [c.poll() for c in children]
             failed = [code for code in codes if code]
             if failed or all(code == 0 for code in codes):
-                return failed[0] if failed else 0
+                # a child killed by a signal has a negative code: report it as a shell does
+                return (failed[0] if failed[0] > 0 else 128 - failed[0]) if failed else 0
             time.sleep(0.05)
     finally:
         for c in children:
@@ -320,8 +356,9 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(argv)
         if args.pin_core is not None:  # a --processes child
             pin_to_core(args.pin_core)
+            _exit_with_parent()
         use_all_cpu_cores()
-        cores = _check_local_processes(args) if args.processes > 1 else None
+        _check_process_flags(args)
         _start_distributed(args)
         if args.x64:
             import jax
@@ -333,6 +370,7 @@ def main(argv=None) -> int:
             base, configs, num_worlds, world_chunk, num_steps = _configure(args)
             if args.compare and not os.path.isfile(args.compare):
                 raise UsageError(f"--compare {args.compare}: no such file")
+            cores = _local_cores(args.processes) if args.processes > 1 else None
         except (WorldFileError, ValueError) as error:
             raise UsageError(str(error)) from None
     except UsageError as error:

@@ -94,7 +94,7 @@ def slot_widths(slots: int, min_slots: int | None = None) -> tuple[int, ...]:
     them would hold every live job, down to `min_slots` (at least 1; None: `slots`, no halving). Each
     width compiles its own copy of the loop: ~2.5 s each on 2 cores (docs/benchmarks.md)."""
     widths = [slots]
-    while widths[-1] // 2 >= max(min_slots or slots, 1):
+    while widths[-1] // 2 >= max(slots if min_slots is None else min_slots, 1):
         widths.append(widths[-1] // 2)
     return tuple(widths)
 
@@ -251,6 +251,16 @@ def run(
         bar.update(len(indices))
     bar.close()
     return {name: np.concatenate(parts, axis=1) for name, parts in results.items()}
+
+
+def empty_results(sample: World, configs: Sequence[Config], dtype) -> dict[str, np.ndarray]:
+    """What `run` returns for no worlds: (len(configs), 0) columns of the types a run gives them (found
+    from `sample`, a batch of one world, without running it)."""
+    world = jax.tree.map(lambda a: np.asarray(a)[0].astype(dtype) if np.asarray(a).dtype.kind == "f"
+                         else np.asarray(a)[0], sample)
+    params = jax.tree.map(lambda a: a[0], stack_params(configs[:1], dtype))
+    types = jax.eval_shape(lambda w, p: outcome(init_state(w, p), w, p), world, params)
+    return {name: np.zeros((len(configs), 0), getattr(types, name).dtype) for name in OUTCOME_NAMES}
 
 
 def slicer(worlds: World) -> Callable[[np.ndarray], World]:

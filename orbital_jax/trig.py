@@ -5,9 +5,10 @@ which does not vectorise: in a profile of the survey a quarter of the time went 
 and `cosf` (docs/benchmarks.md). The same functions as polynomials of multiplies, adds and selects
 vectorise with the rest of the step. They are used for float32, the survey's type; any other dtype
 (float64 above all, where the tests compare with the plain reference) keeps `jnp`'s functions.
-Inputs must be finite. Accuracy (tests/test_trig.py, against float64): `cos_sin` within 1e-7 absolute
-for |θ| <= 1e5 rad, `atan2` within 3 ulp, both as close as the C library's float32 functions
-(7e-8 absolute; up to 3 ulp for NumPy's arctan2).
+Accuracy (tests/test_trig.py, against float64): `cos_sin` within 1e-7 absolute for |θ| <= 1e5 rad (the
+range reduction fails beyond about 1e7 rad; `check_params` keeps w_max·t_max, the most a heading can
+turn, within 1e5), `atan2` within 3 ulp. That is two to three times the error of the C library's float32
+functions that XLA calls (3e-8 absolute, 1.4 ulp) and about NumPy's (7e-8, 3 ulp). NaN gives NaN.
 """
 
 from __future__ import annotations
@@ -63,9 +64,11 @@ def atan2(y, x):
     if not (_float32(y) and _float32(x)):
         return jnp.arctan2(y, x)
     ax, ay = jnp.abs(x), jnp.abs(y)
-    longer, shorter = jnp.maximum(ax, ay), jnp.minimum(ax, ay)
+    steep = ay > ax  # a select, not max/min: at |x| = |y| those would split the derivative and cancel it
+    longer, shorter = jnp.where(steep, ay, ax), jnp.where(steep, ax, ay)
     a = jnp.where(longer > 0, shorter / jnp.where(longer > 0, longer, 1.0), 0.0)
     angle = a * _horner(a * a, _ATAN)
-    angle = jnp.where(ay > ax, np.float32(np.pi / 2) - angle, angle)
+    angle = jnp.where(steep, np.float32(np.pi / 2) - angle, angle)
     angle = jnp.where(jnp.signbit(x), np.float32(np.pi) - angle, angle)
+    angle = jnp.where(jnp.isnan(x) | jnp.isnan(y), np.float32(np.nan), angle)  # NaN in, NaN out
     return jnp.where(jnp.signbit(y), -angle, angle)

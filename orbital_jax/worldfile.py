@@ -58,11 +58,14 @@ def parse_param_value(name: str, value: Any, where: str = "params") -> float | b
 
 
 def check_params(params: Params, where: str = "params") -> Params:
-    """Consistency checks that involve several fields (SPEC §4: l1 ≤ R_T; Rule 3: ξ < margin)."""
+    """Consistency checks that involve several fields (SPEC §4: l1 ≤ R_T; dt ≤ t_max; w_max·t_max ≤ 1e5)."""
     if float(params.l1) > float(params.target_radius):
         raise WorldFileError(f"{where}: l1 = {params.l1} must be <= target_radius = {params.target_radius}")
     if float(params.dt) > float(params.t_max):
         raise WorldFileError(f"{where}: dt = {params.dt} must be <= t_max = {params.t_max}")
+    if float(params.w_max) * float(params.t_max) > 1e5:  # the heading's range in float32 (trig.cos_sin)
+        raise WorldFileError(f"{where}: w_max · t_max = {float(params.w_max) * float(params.t_max):g} rad must be "
+                             "<= 1e5 (the most a heading can turn in a run)")
     return params
 
 

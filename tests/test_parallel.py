@@ -59,3 +59,14 @@ def test_local_processes_pinned_one_per_core_match_one_process(tmp_path):
     _finish(_survey(tmp_path / "single", devices=1))
     assert (tmp_path / "pinned" / "runs.csv").read_bytes() == (tmp_path / "single" / "runs.csv").read_bytes()
     assert json.loads((tmp_path / "pinned" / "summary.json").read_text())["run"]["processes"] == 2
+
+
+def test_a_process_without_worlds_still_joins_the_gather(tmp_path):
+    """One world for two processes: the second has none, gathers empty columns, and the run ends (it
+    once waited for ever)."""
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("needs two cores")
+    flags = ["--worlds", "1", "--processes", "2"]
+    _finish(_survey(tmp_path / "pinned", *flags, devices=1), timeout=120)
+    _finish(_survey(tmp_path / "single", "--worlds", "1", devices=1), timeout=120)
+    assert (tmp_path / "pinned" / "runs.csv").read_bytes() == (tmp_path / "single" / "runs.csv").read_bytes()

@@ -239,7 +239,9 @@ def test_bad_world_file_is_rejected_with_one_line(tmp_path, capsys, case):
     (["--worlds-file", "/nonexistent.json"], "cannot read"),
     (["--compare", "/nonexistent.csv"], "no such file"),
     (["--slots", "0"], "--slots and --min-slots must be at least 1"),
-    (["--processes", "999"], "--processes 999: must be in [1,"),
+    (["--param", "t_max=1e6"], "w_max · t_max = 2e+06 rad must be <= 1e5"),
+    (["--processes", "999"], "--processes 999: this machine has"),
+    (["--processes", "0"], "--processes must be at least 1"),
     (["--processes", "2", "--coordinator", "localhost:1"], "not both"),
     (["--processes", "2", "--devices", "2"], "leave --devices out"),
     (["--processes", "2", "--worlds", "0"], "--worlds must be at least 1"),  # checked before starting any

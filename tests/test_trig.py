@@ -53,9 +53,15 @@ def test_derivatives_match_the_exact_ones():
     theta = jnp.float32(0.7)
     d_cos, d_sin = (jax.grad(lambda t, i=i: trig.cos_sin(t)[i])(theta) for i in (0, 1))
     np.testing.assert_allclose([d_cos, d_sin], [-np.sin(0.7), np.cos(0.7)], rtol=1e-5)
-    y, x = jnp.float32(-0.4), jnp.float32(-1.3)
-    dy, dx = jax.grad(trig.atan2, argnums=(0, 1))(y, x)
-    np.testing.assert_allclose([dy, dx], [x / (x * x + y * y), -y / (x * x + y * y)], rtol=1e-5)
+    for y, x in ((-0.4, -1.3), (1.0, 1.0), (2.0, -2.0)):  # |x| = |y| too
+        y, x = jnp.float32(y), jnp.float32(x)
+        dy, dx = jax.grad(trig.atan2, argnums=(0, 1))(y, x)
+        np.testing.assert_allclose([dy, dx], [x / (x * x + y * y), -y / (x * x + y * y)], rtol=1e-5)
+
+
+def test_atan2_of_nan_is_nan():
+    nan, one = np.float32(np.nan), np.float32(1.0)
+    assert np.isnan(np.asarray(_atan2(np.array([nan, one, nan]), np.array([one, nan, nan])))).all()
 
 
 def test_float32_step_compiles_to_no_transcendental_call():
