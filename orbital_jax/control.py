@@ -71,8 +71,11 @@ def saturate(v, w, params):
     both are divided by how far the larger of |v|/v_max and |w|/w_max exceeds 1 (a zero speed imposes no
     limit, whatever its bound; a nonzero speed with a zero bound stops the robot)."""
 
+    # |speed| / bound, 0 for a zero speed and inf for a nonzero speed with a zero bound. The division comes
+    # last: XLA keeps a division's result in memory for its readers, where a select after it would make
+    # each of them recompute the control law (docs/benchmarks.md).
     def ratio(speed, bound):
-        return jnp.where(speed == 0, 0.0, safe_divide(jnp.abs(speed), bound, fallback=jnp.inf))
+        return jnp.abs(speed) / jnp.where(speed == 0, 1.0, bound)
 
     excess = jnp.maximum(1.0, jnp.maximum(ratio(v, params.v_max), ratio(w, params.w_max)))
     return v / excess, w / excess
