@@ -71,7 +71,7 @@ def _period(state: State, world: World, params: Params):
     rc = orbital.limit_cycle_radius(x_o, selection.pick(r_infl, k), same_obstacle, state.rc, params)
 
     # One sine and cosine of θ per period: the barrier makes XLA compute them once; without it XLA copies
-    # them into every fusion that reads them (ten sines and ten cosines per period, each a libm call).
+    # `trig.cos_sin` into every fusion that reads the heading (about 230 more element operations a period).
     heading = jax.lax.optimization_barrier(control.heading_vector(theta))
     v_av, w_av, theta_e = control.avoidance_law(p - centre, heading, rc, direction, params)
     v_at, w_at, v1 = control.attraction_law(p, heading, world.target, params)

@@ -79,6 +79,17 @@ def _gather(tree, index):
     return jax.tree.map(lambda a: a[index], tree)
 
 
+def _cast(tree, dtype):
+    """Floating-point leaves as `dtype` (numpy), the others as they are."""
+    return jax.tree.map(lambda a: np.asarray(a).astype(dtype) if np.asarray(a).dtype.kind == "f" else np.asarray(a),
+                        tree)
+
+
+def _slot_gather(tree, index):
+    """The slots `index` of every leaf of a batch whose slot axis is last."""
+    return jax.tree.map(lambda a: jnp.take(a, index, axis=-1), tree)
+
+
 def _slots_last(tree):
     """A batch with its leading batch axis moved last: the layout `simulate` takes a batch in."""
     return jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), tree)
@@ -122,8 +133,7 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
 
     def inputs(job):  # world-major job order: the configs of one world are neighbours
         job = jnp.maximum(job, 0)
-        world = jax.tree.map(lambda a: jnp.take(a, job // num_configs, axis=-1), columns)
-        return world, _gather(params, job % num_configs)
+        return _slot_gather(columns, job // num_configs), _gather(params, job % num_configs)
 
     def body(carry):  # the slots' worlds and params are carried: gathered once per refill
         (states, job, world, p), next_job, results, periods = carry
@@ -164,11 +174,6 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     by_config = jax.tree.map(lambda r: jnp.swapaxes(r.reshape((num_worlds, num_configs) + r.shape[1:]), 0, 1),
                              results)
     return by_config, jnp.stack(periods)
-
-
-def _slot_gather(tree, index):
-    """The slots `index` of every leaf of a batch whose slot axis is last."""
-    return jax.tree.map(lambda a: jnp.take(a, index, axis=-1), tree)
 
 
 def _pad(batch: World, size: int) -> World:
@@ -236,7 +241,7 @@ def run(
     for first in range(0, num_worlds, chunk):
         indices = np.arange(first, min(first + chunk, num_worlds))
         batch = jax.tree.map(np.asarray, world_chunk(indices))
-        batch = _pad(jax.tree.map(lambda a: a.astype(dtype) if a.dtype.kind == "f" else a, batch), part * devices)
+        batch = _pad(_cast(batch, dtype), part * devices)
         split = jax.tree.map(lambda a: a.reshape((devices, part) + a.shape[1:]), batch)
         num_valid = np.clip(len(indices) - part * np.arange(devices), 0, part).astype(np.int32)
         out, periods = jax.device_get(evaluate(split, params, num_valid))
@@ -256,8 +261,7 @@ def run(
 def empty_results(sample: World, configs: Sequence[Config], dtype) -> dict[str, np.ndarray]:
     """What `run` returns for no worlds: (len(configs), 0) columns of the types a run gives them (found
     from `sample`, a batch of one world, without running it)."""
-    world = jax.tree.map(lambda a: np.asarray(a)[0].astype(dtype) if np.asarray(a).dtype.kind == "f"
-                         else np.asarray(a)[0], sample)
+    world = jax.tree.map(lambda a: a[0], _cast(sample, dtype))
     params = jax.tree.map(lambda a: a[0], stack_params(configs[:1], dtype))
     types = jax.eval_shape(lambda w, p: outcome(init_state(w, p), w, p), world, params)
     return {name: np.zeros((len(configs), 0), getattr(types, name).dtype) for name in OUTCOME_NAMES}
