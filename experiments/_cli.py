@@ -12,3 +12,24 @@ class UsageError(Exception):
 class Parser(argparse.ArgumentParser):
     def error(self, message):  # one line instead of argparse's usage block
         raise UsageError(message)
+
+
+def check_out_dir(out: str, flag: str = "--out") -> None:
+    """Check, before any work and without leaving anything behind, that `out` is (or can be made) a
+    folder this process can write into: every existing part of the path is a folder, and a probe file can
+    be created in the deepest existing one (a permission check alone would pass for root)."""
+    import os
+    import tempfile
+
+    path = os.path.abspath(out)
+    existing = path
+    while not os.path.exists(existing):
+        existing = os.path.dirname(existing)
+    if not os.path.isdir(existing):
+        what = "exists and is not a folder" if existing == path else f"{existing} is not a folder"
+        raise UsageError(f"{flag} {out}: {what}")
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as error:
+        raise UsageError(f"{flag} {out}: cannot write into {existing} ({error.strerror})") from None

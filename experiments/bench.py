@@ -1,16 +1,18 @@
-"""orbital-bench: the plain reference, the vectorised NumPy baseline and the compiled JAX survey on the
-same generated worlds (paper family, 25 obstacles, default Params), in one process, and on a multi-core
-CPU also the survey as 1 and as N processes pinned one per core (what `orbital-survey --processes`
-runs); and the scaling of the streamed survey to 10^6 worlds, each size in a fresh process so that its
+"""orbital-bench: time the plain reference, the NumPy baseline and the compiled JAX survey.
+
+The plain reference, the vectorised NumPy baseline and the JAX survey run on the same generated
+worlds (paper family, 25 obstacles, default Params) in one process; on a multi-core CPU the survey is
+also timed as 1 and as N processes pinned one per core (what `orbital-survey --processes` runs).
+`--scaling` times the streamed survey up to 10^6 worlds, each size in a fresh process so that its
 peak memory is its own.
 
     orbital-bench --out docs/bench.json
     orbital-bench --scaling 1000,10000,100000,1000000 --scaling-modes orbital
 
-Rates are live world-steps per second: periods of worlds not yet finished, whatever the engine computed
-besides. Each engine is timed `--repeat` times and the best run is reported (all are in the JSON): on a
-shared machine the slower runs also measure the neighbours. Compile time is the first call's time less
-the first timed call's.
+Rates are live world-steps per second: periods of worlds not yet finished, whatever the engine
+computed besides. Each engine is timed `--repeat` times and the best run is reported (all are in the
+JSON): on a shared machine the slower runs also measure the neighbours. Compile time is the first
+call's time less the first timed call's.
 """
 
 from __future__ import annotations
@@ -223,31 +225,47 @@ def slot_sweep(make, num_worlds, configs, num_steps, slot_counts, chunk, repeat)
     return rows
 
 
-def main(argv=None) -> int:
-    from experiments.survey import pin_to_core, use_all_cpu_cores
-
-    p = Parser(prog="orbital-bench", description=__doc__.splitlines()[0])
+def build_parser() -> argparse.ArgumentParser:
+    """The flags. --help shows the docstring's first line, the flags, then the rest of the docstring
+    as written (not reflowed)."""
+    description, _, epilog = __doc__.partition("\n\n")
+    p = Parser(prog="orbital-bench", description=description, epilog=epilog,
+               formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--worlds", type=int, default=1000, help="worlds for NumPy and JAX (default 1000)")
-    p.add_argument("--reference-worlds", type=int, default=10, help="worlds for the plain reference")
-    p.add_argument("--modes", default="orbital,reactive")
+    p.add_argument("--reference-worlds", type=int, default=10,
+                   help="worlds for the plain reference, at most --worlds (default 10)")
+    p.add_argument("--modes", default="orbital,reactive",
+                   help="comma-separated configurations to time (default orbital,reactive)")
     p.add_argument("--obstacles", type=int, default=25,
                    help="obstacles per world for the engines and the slot sweep (default 25; scaling keeps 25)")
-    p.add_argument("--slots", type=int, default=256)
-    p.add_argument("--min-slots", type=int, default=128, help="halve the slots down to this many (default 128)")
-    p.add_argument("--chunk", type=int, default=1024)
+    p.add_argument("--slots", type=int, default=256,
+                   help="jobs (world × config) run side by side on each device (default 256)")
+    p.add_argument("--min-slots", type=int, default=128,
+                   help="halve the slots down to this many as a chunk's queue runs dry (default 128)")
+    p.add_argument("--chunk", type=int, default=1024, help="worlds per compiled chunk (default 1024)")
     p.add_argument("--repeat", type=int, default=3,
                    help="timed runs per engine; the best is reported (default 3)")
-    p.add_argument("--scaling", default="", help="comma-separated world counts for the scaling table")
+    p.add_argument("--scaling", default="",
+                   help="comma-separated world counts for the scaling table (default none)")
     p.add_argument("--slot-sweep", default="",
-                   help="comma-separated slot counts: time per slot-step of the 1-device survey at each")
-    p.add_argument("--scaling-modes", default="orbital,reactive")
+                   help="comma-separated slot counts: time per slot-step of the 1-device survey at each "
+                        "(default none)")
+    p.add_argument("--scaling-modes", default="orbital,reactive",
+                   help="comma-separated configurations of the scaling table (default orbital,reactive)")
     p.add_argument("--processes", type=int, default=0,
                    help="also time the survey as this many processes pinned one per core (default 0: one per "
                         "core when there are several; 1: not)")
     p.add_argument("--scaling-child", type=int, help=argparse.SUPPRESS)
     p.add_argument("--process-child", type=int, help=argparse.SUPPRESS)
     p.add_argument("--pin-core", type=int, help=argparse.SUPPRESS)
-    p.add_argument("--out", help="write the measurements as JSON here")
+    p.add_argument("--out", metavar="FILE", help="write the measurements as JSON here (default none: no file)")
+    return p
+
+
+def main(argv=None) -> int:
+    from experiments.survey import pin_to_core, use_all_cpu_cores
+
+    p = build_parser()
     try:
         args = p.parse_args(argv)
         if min(args.worlds, args.reference_worlds, args.slots, args.min_slots, args.chunk, args.repeat,

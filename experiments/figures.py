@@ -2,8 +2,10 @@
 
 Every trajectory is a `rollout(..., record=True)`; all scenario runs go through one compiled batch
 (orbital_jax.plotting.simulate). Without --survey a small survey (300 paper worlds, 32 with --quick) is
-run into a temporary folder with experiments.survey and plotted. Prints each written path. Bad input gets
-one error line on stderr and exit status 2.
+run into a temporary folder with experiments.survey and plotted. Writes into figures/ under the current
+working directory unless --out is given (regenerate the committed gallery explicitly, from the repository
+root: `orbital-figures --out docs/figures`). Prints each written path. Bad input gets one error line on
+stderr and exit status 2.
 """
 
 from __future__ import annotations
@@ -20,7 +22,9 @@ from experiments._cli import Parser, UsageError
 
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="orbital-figures", description=__doc__.splitlines()[0])
-    p.add_argument("--out", default=os.path.join("docs", "figures"), help="output folder (default docs/figures)")
+    p.add_argument("--out", default="figures",
+                   help="output folder (default figures, under the current working directory; "
+                        "the committed gallery is docs/figures)")
     p.add_argument("--survey", metavar="DIR",
                    help="plot this survey folder (summary.json, runs.csv, failures.json) instead of running one")
     p.add_argument("--quick", action="store_true", help="reduced sizes (32 survey worlds, coarser fields)")

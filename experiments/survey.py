@@ -8,28 +8,46 @@ the run differs from the baseline table.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import platform
 import re
 import sys
 import time
+from typing import Callable
 
 import numpy as np
 
-from experiments._cli import Parser, UsageError
+from experiments._cli import Parser, UsageError, check_out_dir
+
+
+# Random-world flags: None when not given, so that a world file given with them is an error, not ignored.
+RANDOM_WORLD_DEFAULTS = {"worlds": 1000, "family": "paper", "obstacles": 25}
+OUTPUTS = ("runs.csv", "summary.json", "failures.json")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = Parser(prog="orbital-survey", description=__doc__.splitlines()[0])
-    p.add_argument("--worlds", type=int, default=1000, help="number of random worlds (default 1000)")
-    p.add_argument("--obstacles", type=int, default=25, help="obstacles per world (default 25)")
-    p.add_argument("--family", default="paper", help="paper, sparse, dense or u-trap (default paper)")
-    p.add_argument("--seed", type=int, default=0, help="world i is drawn from fold_in(key(seed), i)")
-    p.add_argument("--modes", default="orbital,reactive", help="comma-separated configurations")
-    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE", help="override a Params field")
+    from orbital_jax.survey import MODES
+    from orbital_jax.types import PARAM_NAMES
+    from orbital_jax.worlds import FAMILIES
+
+    p = Parser(prog="orbital-survey", description=__doc__.splitlines()[0],
+               epilog="Params, from lowest to highest precedence: the defaults (docs/reference.md), the world "
+                      "file's \"params\", --param, --sweep; the modes set their own flags, which --param and "
+                      "--sweep may not set. Params fields: " + ", ".join(PARAM_NAMES) + ". Outputs and their "
+                      "columns: docs/reference.md.")
+    p.add_argument("--worlds", type=int, help="number of random worlds (default 1000)")
+    p.add_argument("--obstacles", type=int, help="obstacles per world (default 25)")
+    p.add_argument("--family", help=f"random world family: {', '.join(FAMILIES)} (default paper)")
+    p.add_argument("--seed", type=int, default=0,
+                   help="world i is drawn from fold_in(key(seed), i); also seeds the bootstrap (default 0)")
+    p.add_argument("--modes", default="orbital,reactive",
+                   help=f"comma-separated configurations, of: {', '.join(MODES)} (default orbital,reactive)")
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                   help="set a Params field; wins over the world file's params")
     p.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
-                   help="sweep a Params field; several --sweep flags make a grid")
+                   help="sweep a Params field (wins over --param); several --sweep flags make a grid")
     p.add_argument("--chunk", type=int, default=1024, help="worlds per compiled chunk (default 1024)")
     p.add_argument("--slots", type=int, default=256,
                    help="jobs (world × config) run side by side on each device (default 256)")
@@ -38,9 +56,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--devices", type=int, default=0,
                    help="devices to shard the worlds over (default 0: all; on a CPU, one per core)")
     p.add_argument("--x64", action="store_true", help="run in float64 (default float32)")
-    p.add_argument("--worlds-file", help="JSON world file (SPEC §10) instead of random worlds")
-    p.add_argument("--out", default=os.path.join("out", "survey"), help="output folder (default out/survey)")
-    p.add_argument("--compare", metavar="BASELINE.csv", help="exit 1 if outcomes or times differ from it")
+    p.add_argument("--worlds-file", metavar="FILE",
+                   help="JSON world file (docs/reference.md) instead of random worlds; not with --worlds, "
+                        "--family or --obstacles. Replays failures.json")
+    p.add_argument("--out", default=os.path.join("out", "survey"),
+                   help="output folder (default out/survey); earlier outputs of a survey there are replaced")
+    p.add_argument("--compare", metavar="BASELINE.csv",
+                   help="summarise the differences from this runs.csv and exit 1 if outcomes or times differ")
+    p.add_argument("--tolerance", type=float, default=0.5, metavar="SECONDS",
+                   help="--compare counts a time to target as changed when it moved by more than "
+                        "max(SECONDS, 1 %% of the baseline's) (default 0.5)")
     p.add_argument("--plots", action="store_true", help="also write the survey plots into --out")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--coordinator", metavar="HOST:PORT", help="multi-process run: address of process 0")
@@ -72,12 +97,47 @@ def _param_value(key: str, text: str, flag: str):
     return parse_param_value(key, value, where=flag)
 
 
-def _configure(args):
-    """Validate every flag and input; returns what the run needs. Nothing is written here."""
-    from orbital_jax import Params, num_steps_for, worlds
-    from orbital_jax.survey import make_configs, slicer
-    from orbital_jax.worldfile import check_params, load
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """What a checked command runs: its configurations, grouped by the worlds they need, and the worlds."""
 
+    base: object  # Params: defaults < world file's params < --param
+    configs: list  # survey.Config, every mode at every sweep point
+    groups: list  # config indices per world group (survey.world_groups)
+    world_ids: np.ndarray  # the id of each world, in runs.csv and failures.json
+    world_chunk: Callable  # (global world indices, group index) -> World batch built for that group
+    num_steps: int  # static horizon: every configuration runs to its own t_max at its own dt
+
+    @property
+    def num_worlds(self) -> int:
+        return len(self.world_ids)
+
+    def group_params(self, g: int):
+        return self.configs[self.groups[g][0]].params
+
+
+def _assignments(texts, flag: str) -> dict[str, str]:
+    """KEY=VALUE texts as a dict; a key given twice is an error (the last one would silently win)."""
+    out = {}
+    for text in texts:
+        key, value = _key_value(text, flag)
+        if key in out:
+            raise UsageError(f"{flag} {key} is given twice")
+        out[key] = value
+    return out
+
+
+def _configure(args) -> Plan:
+    """Validate every flag and input; returns what the run needs. Nothing is written here."""
+    from orbital_jax import Params, stack_worlds, worlds
+    from orbital_jax.survey import MODES, horizon, make_configs, slicer, world_groups
+    from orbital_jax.worldfile import build, check_params, parse, read, world_ids
+
+    given = [f"--{k}" for k in RANDOM_WORLD_DEFAULTS if getattr(args, k) is not None]
+    if args.worlds_file and given:
+        raise UsageError(f"--worlds-file gives the worlds: leave out {' and '.join(given)}")
+    for key, default in RANDOM_WORLD_DEFAULTS.items():
+        setattr(args, key, default if getattr(args, key) is None else getattr(args, key))
     if args.worlds < 1:
         raise UsageError(f"--worlds must be at least 1, got {args.worlds}")
     if args.obstacles < 1:
@@ -99,39 +159,73 @@ def _configure(args):
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
     base = Params()
     if args.worlds_file:
-        base, batch = load(args.worlds_file, base)
-        num_worlds, world_chunk = batch.start.shape[0], slicer(batch)
-    overrides = dict(_key_value(t, "--param") for t in args.param)
+        overrides, raw_worlds = parse(read(args.worlds_file), source=args.worlds_file)
+        base = check_params(base.replace(**overrides), where=args.worlds_file)
+        ids = world_ids(raw_worlds)
+    overrides = _assignments(args.param, "--param")
+    for key in overrides:
+        setters = [m for m in modes if key in MODES.get(m, {})]
+        if setters:
+            raise UsageError(f"--param {key}: the mode {setters[0]!r} sets it; choose the modes instead")
     base = check_params(base.replace(**{k: _param_value(k, v, "--param") for k, v in overrides.items()}),
                         where="--param")
-    sweep = {}
-    for text in args.sweep:
-        key, values = _key_value(text, "--sweep")
-        sweep[key] = [_param_value(key, v, "--sweep") for v in values.split(",")]
+    sweep = {key: [_param_value(key, v, "--sweep") for v in values.split(",")]
+             for key, values in _assignments(args.sweep, "--sweep").items()}
     configs = make_configs(base, modes, sweep)
+    names = [c.name for c in configs]
+    if len(set(names)) < len(names):
+        raise UsageError("--sweep values that print alike: give them with fewer digits")
+    for config in configs:
+        check_params(config.params, where=config.name)
+    groups = world_groups(configs)
+    if args.worlds_file:  # each group's worlds built (and checked) with its own params, before any work
+        batches = [stack_worlds(build(raw_worlds, configs[g[0]].params)) for g in groups]
+
+        def world_chunk(indices, g):
+            return slicer(batches[g])(indices)
+    else:
+        ids = np.arange(args.worlds)
+
+        def world_chunk(indices, g):
+            return worlds.generate(args.seed, indices, args.family, args.obstacles, configs[groups[g][0]].params)
+
+    return Plan(base, configs, groups, ids, world_chunk, horizon(configs))
+
+
+def _warn_about_ends(plan: Plan, args) -> None:
+    """One warning line per world of a world file whose start or target lies inside a circle of
+    influence (the families never draw such worlds): the orbital controller may then circle for ever."""
+    from orbital_jax.worldfile import ends_in_influence
+
     if not args.worlds_file:
-        num_worlds = args.worlds
-
-        def world_chunk(indices):
-            return worlds.generate(args.seed, indices, args.family, args.obstacles, base)
-
-    return base, configs, num_worlds, world_chunk, num_steps_for(base)
-
-
-def _config_name(config) -> str:
-    return config.mode + "".join(f" {k}={v:g}" for k, v in config.sweep)
+        return
+    for g in range(len(plan.groups)):
+        batch = plan.world_chunk(np.arange(plan.num_worlds), g)
+        for i, world_id in enumerate(plan.world_ids):
+            reasons = ends_in_influence(_world_at(batch, i), plan.group_params(g))
+            if reasons:
+                print(f"orbital-survey: warning: world {world_id}: {'; '.join(reasons)}: avoidance may never "
+                      "end there (docs/reference.md)", file=sys.stderr)
 
 
-def _summary(configs, results, fig11_gain, args, base, wall, num_worlds) -> dict:
+def _world_at(batch, i):
+    """World i of a batch, as numpy arrays."""
+    import jax
+
+    return jax.tree.map(lambda a: np.asarray(a)[i], batch)
+
+
+def _summary(plan: Plan, results, fig11_gain, args, wall) -> dict:
     import jax
 
     from orbital_jax.stats import paired_gain, summarise
     from orbital_jax.worldfile import params_to_json
 
+    configs = plan.configs
     summary = {"configs": {}, "paired": {}}
     for c, config in enumerate(configs):
-        summary["configs"][_config_name(config)] = {"mode": config.mode, "sweep": dict(config.sweep),
-                                                    **summarise(results, c)}
+        summary["configs"][config.name] = {"mode": config.mode, "sweep": dict(config.sweep),
+                                           "params": params_to_json(config.params), **summarise(results, c)}
     by_point = {}
     for c, config in enumerate(configs):
         by_point.setdefault(config.sweep, {})[config.mode] = c
@@ -139,7 +233,7 @@ def _summary(configs, results, fig11_gain, args, base, wall, num_worlds) -> dict
         if "orbital" in modes and "reactive" in modes:
             o, r = modes["orbital"], modes["reactive"]
             both = results["reached"][o] & results["reached"][r]
-            label = "".join(f"{k}={v:g} " for k, v in point).strip() or "all worlds"
+            label = "".join(f"{k}={v:.10g} " for k, v in point).strip() or "all worlds"
             summary["paired"][label] = paired_gain(results["time_to_target"][o],
                                                    results["time_to_target"][r], both, seed=args.seed)
     summary.update(
@@ -147,7 +241,7 @@ def _summary(configs, results, fig11_gain, args, base, wall, num_worlds) -> dict
         run={
             "family": None if args.worlds_file else args.family,
             "worlds_file": args.worlds_file,
-            "worlds": num_worlds,
+            "worlds": plan.num_worlds,
             "obstacles": None if args.worlds_file else args.obstacles,
             "seed": args.seed,
             "dtype": "float64" if args.x64 else "float32",
@@ -155,7 +249,8 @@ def _summary(configs, results, fig11_gain, args, base, wall, num_worlds) -> dict
             "slots": args.slots,
             "min_slots": args.min_slots,
             "devices": args.devices,
-            "params": params_to_json(base),
+            "params": params_to_json(plan.base),
+            "horizon_steps": plan.num_steps,
             "jax_version": jax.__version__,
             "device": str(jax.devices()[0].device_kind),
             "backend": jax.default_backend(),
@@ -166,40 +261,43 @@ def _summary(configs, results, fig11_gain, args, base, wall, num_worlds) -> dict
     return summary
 
 
-def _failures(configs, results, world_chunk):
-    """The failed worlds as world-file entries, built 1024 at a time as they are written (at 10^6 worlds
-    about 300 000 fail: the file is streamed, not held in memory)."""
-    import jax
-
+def _failures(plan: Plan, results):
+    """The failed worlds as world-file entries (with their ids), built 1024 at a time as they are written
+    (at 10^6 worlds about 300 000 fail: the file is streamed, not held in memory). A sweep over a world
+    parameter builds each point's worlds with its own value: a world is written once, as built for the
+    first group of configurations in which it failed."""
     from orbital_jax.stats import failure_type
     from orbital_jax.worldfile import world_to_json
 
     bad = results["collided"] | ~results["reached"]
-    ids = np.flatnonzero(bad.any(axis=0))
-    for start in range(0, ids.size, 1024):
-        part = ids[start:start + 1024]
-        batch = world_chunk(part)
-        for j, i in enumerate(part):
-            world = jax.tree.map(lambda a: np.asarray(a)[j], batch)
-            meta = {"world": int(i), "failures": {
-                _config_name(cfg): failure_type(results["reached"][c, i], results["collided"][c, i],
-                                                results["switches"][c, i])
-                for c, cfg in enumerate(configs) if bad[c, i]}}
-            yield world_to_json(world, meta)
+    first = np.full(plan.num_worlds, len(plan.groups))
+    for g in reversed(range(len(plan.groups))):
+        first[bad[plan.groups[g]].any(axis=0)] = g
+    for g in range(len(plan.groups)):
+        positions = np.flatnonzero(first == g)
+        for start in range(0, positions.size, 1024):
+            part = positions[start:start + 1024]
+            batch = plan.world_chunk(part, g)
+            for j, i in enumerate(part):
+                meta = {"failures": {
+                    cfg.name: failure_type(results["reached"][c, i], results["collided"][c, i],
+                                           results["switches"][c, i])
+                    for c, cfg in enumerate(plan.configs) if bad[c, i]}}
+                yield world_to_json(_world_at(batch, j), meta, id=plan.world_ids[i])
 
 
-def _fig11_gain(configs, base, num_steps, args, dtype):
+def _fig11_gain(plan: Plan, args, dtype):
     """Orbital vs reactive on the fig. 11 world. With the same chunk, slots and devices as the survey
     (the padding of a chunk is not run), the default run reuses the survey's compiled program."""
     from orbital_jax import scenarios, stack_worlds
     from orbital_jax.survey import make_configs, run, slicer
 
-    modes = [c.mode for c in configs if not c.sweep]
+    modes = [c.mode for c in plan.configs if not c.sweep]
     if not {"orbital", "reactive"} <= set(modes):
         return None
-    pair = make_configs(base, ["orbital", "reactive"])
-    world = stack_worlds([scenarios.fig11(base)])
-    r = run(slicer(world), 1, pair, num_steps, chunk=args.chunk, dtype=dtype, progress=False,
+    pair = make_configs(plan.base, ["orbital", "reactive"])
+    world = stack_worlds([scenarios.fig11(plan.base)])
+    r = run(slicer(world), 1, pair, plan.num_steps, chunk=args.chunk, dtype=dtype, progress=False,
             slots=args.slots, min_slots=args.min_slots, devices=args.devices)
     if not r["reached"].all():
         return None
@@ -245,31 +343,45 @@ def world_share(num_worlds: int, count: int, rank: int) -> np.ndarray:
     return np.arange(min(rank * share, num_worlds), min((rank + 1) * share, num_worlds))
 
 
-def _run_share(args, world_chunk, num_worlds, configs, num_steps, dtype):
+def _run_groups(plan: Plan, indices: np.ndarray, args, dtype, progress: bool, load: dict) -> dict:
+    """Every configuration on the worlds `indices` (global), each world group on the worlds built for it;
+    the results in configuration order, (configs, worlds)."""
+    from orbital_jax.survey import run
+
+    table = {}
+    for g, members in enumerate(plan.groups):
+        part = run(lambda idx, g=g: plan.world_chunk(indices[idx], g), len(indices),
+                   [plan.configs[c] for c in members], plan.num_steps, chunk=args.chunk, dtype=dtype,
+                   progress=progress, slots=args.slots, min_slots=args.min_slots, devices=args.devices, stats=load)
+        for name, rows in part.items():
+            column = table.setdefault(name, np.zeros((len(plan.configs), len(indices)), rows.dtype))
+            column[members] = rows
+    return table
+
+
+def _run_share(plan: Plan, args, dtype):
     """This process's share of the worlds (a contiguous block of global indices), gathered from every
     process into the full (configs, worlds) table, and the slot statistics summed over processes."""
     import jax
     from jax.experimental import multihost_utils
 
-    from orbital_jax.survey import empty_results, run
+    from orbital_jax.survey import empty_results
 
     count, rank = jax.process_count(), jax.process_index()
-    mine = world_share(num_worlds, count, rank)
+    mine = world_share(plan.num_worlds, count, rank)
     load = {}
     if len(mine):
-        results = run(lambda idx: world_chunk(mine[idx]), len(mine), configs, num_steps, chunk=args.chunk,
-                      dtype=dtype, progress=not args.no_progress and rank == 0, slots=args.slots,
-                      min_slots=args.min_slots, devices=args.devices, stats=load)
+        results = _run_groups(plan, mine, args, dtype, not args.no_progress and rank == 0, load)
     else:  # fewer worlds than processes: this one gathers empty columns of the same types
-        results = empty_results(world_chunk(np.arange(1)), configs, dtype)
+        results = empty_results(plan.world_chunk(np.arange(1), 0), plan.configs, dtype)
     if count == 1:
         return results, load
-    share = -(-num_worlds // count)
-    padded = {k: np.zeros((len(configs), share), v.dtype) for k, v in results.items()}
+    share = -(-plan.num_worlds // count)
+    padded = {k: np.zeros((len(plan.configs), share), v.dtype) for k, v in results.items()}
     for k in padded:
         padded[k][:, : len(mine)] = results[k]
     gathered = multihost_utils.process_allgather(padded)
-    merged = {k: np.concatenate(list(v), axis=1)[:, :num_worlds] for k, v in gathered.items()}
+    merged = {k: np.concatenate(list(v), axis=1)[:, :plan.num_worlds] for k, v in gathered.items()}
     totals = multihost_utils.process_allgather(np.array([load.get("live_steps", 0), load.get("slot_steps", 0)]))
     return merged, {"live_steps": int(totals[:, 0].sum()), "slot_steps": int(totals[:, 1].sum())}
 
@@ -350,11 +462,81 @@ def _run_local_processes(argv, cores) -> int:
             c.wait()
 
 
+def _params_line(plan: Plan) -> str:
+    """The effective base params for the terminal: every field (those the modes set left out), `*` on
+    those that differ from the defaults; swept fields named."""
+    from orbital_jax import Params
+    from orbital_jax.survey import MODES
+    from orbital_jax.worldfile import params_to_json
+
+    mode_set = {k for c in plan.configs for k in MODES[c.mode]}
+    swept = [k for k, _ in plan.configs[0].sweep]
+    default = params_to_json(Params())
+    cells = [f"{k}={v:g}{'*' if v != default[k] else ''}" for k, v in params_to_json(plan.base).items()
+             if k not in mode_set and k not in swept]
+    return ("params (* not the default): " + " ".join(cells)
+            + (f"; swept: {', '.join(swept)}" if swept else ""))
+
+
+def _remove_stale(out: str, written: list[str]) -> None:
+    """Remove the survey outputs of an earlier run in `out` that this run did not write (the plots of a
+    run with --plots, rerun without it), so that the folder describes one run."""
+    from orbital_jax.plotting import SURVEY_FILES
+
+    kept = {os.path.abspath(p) for p in written}
+    for name in OUTPUTS + SURVEY_FILES:
+        path = os.path.abspath(os.path.join(out, name))
+        if path not in kept and os.path.isfile(path):
+            os.unlink(path)
+
+
+def _survey(args, plan: Plan) -> int:
+    """Run the checked survey, write its outputs and print its table; the exit status."""
+    import jax
+
+    from orbital_jax import report
+    from orbital_jax.worldfile import iter_dumps
+
+    dtype = np.float64 if args.x64 else np.float32
+    started = time.perf_counter()
+    results, load = _run_share(plan, args, dtype)
+    wall = time.perf_counter() - started
+    if jax.process_index() != 0:
+        return 0  # process 0 writes the merged outputs
+    fig11 = None if args.worlds_file else _fig11_gain(plan, args, dtype)
+    summary = _summary(plan, results, fig11, args, wall)
+    summary["run"]["live_fraction"] = load["live_steps"] / max(load["slot_steps"], 1)
+    summary["run"]["processes"] = jax.process_count()
+    written = [os.path.join(args.out, name) for name in OUTPUTS]
+    report.write_atomic(written[0], report.runs_rows(plan.configs, results, plan.world_ids))
+    report.write_atomic(written[1], json.dumps(summary, indent=1))
+    report.write_atomic(written[2], iter_dumps(plan.base, _failures(plan, results)))
+    if args.plots:
+        from orbital_jax import plotting
+
+        written += plotting.survey_plots(args.out)
+    _remove_stale(args.out, written)
+    print(report.summary_table(summary))
+    print(_params_line(plan))
+    print(f"{plan.num_worlds} worlds × {len(plan.configs)} configs in {wall:.1f} s; outputs in {args.out}/")
+    if args.compare:
+        new = report.read_csv(written[0])
+        diffs = report.differences(new, report.read_csv(args.compare), time_tol=args.tolerance)
+        print(f"compared with {args.compare} (times within max({args.tolerance:g} s, 1 %) count as equal):")
+        print(report.compare_summary(diffs, len(new)))
+        if diffs:
+            return 1
+    return 0
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = build_parser().parse_args(argv)
-        if args.pin_core is not None:  # a --processes child
+        if args.pin_core is not None:  # a --processes child: its parent reports an interrupt once
+            import signal
+
+            signal.signal(signal.SIGINT, signal.SIG_IGN)
             pin_to_core(args.pin_core)
             _exit_with_parent()
         use_all_cpu_cores()
@@ -367,53 +549,31 @@ def main(argv=None) -> int:
         from orbital_jax.worldfile import WorldFileError
 
         try:
-            base, configs, num_worlds, world_chunk, num_steps = _configure(args)
+            plan = _configure(args)
             if args.compare and not os.path.isfile(args.compare):
                 raise UsageError(f"--compare {args.compare}: no such file")
+            if not args.tolerance >= 0:  # NaN too
+                raise UsageError(f"--tolerance {args.tolerance}: must be at least 0")
+            check_out_dir(args.out, "--out")
             cores = _local_cores(args.processes) if args.processes > 1 else None
         except (WorldFileError, ValueError) as error:
             raise UsageError(str(error)) from None
     except UsageError as error:
         print(f"orbital-survey: error: {error}", file=sys.stderr)
         return 2
-    if cores:  # every input checked here once: the children will not fail on it
-        return _run_local_processes(argv, cores)
-
-    import jax
-
-    from orbital_jax import report
-    from orbital_jax.worldfile import iter_dumps
-
-    dtype = np.float64 if args.x64 else np.float32
-    started = time.perf_counter()
-    results, load = _run_share(args, world_chunk, num_worlds, configs, num_steps, dtype)
-    wall = time.perf_counter() - started
-    if jax.process_index() != 0:
-        return 0  # process 0 writes the merged outputs
-    fig11 = None if args.worlds_file else _fig11_gain(configs, base, num_steps, args, dtype)
-    summary = _summary(configs, results, fig11, args, base, wall, num_worlds)
-    summary["run"]["live_fraction"] = load["live_steps"] / max(load["slot_steps"], 1)
-    summary["run"]["processes"] = jax.process_count()
-    report.write_atomic(os.path.join(args.out, "runs.csv"),
-                        report.runs_rows(configs, results, np.arange(num_worlds)))
-    report.write_atomic(os.path.join(args.out, "summary.json"), json.dumps(summary, indent=1))
-    report.write_atomic(os.path.join(args.out, "failures.json"),
-                        iter_dumps(base, _failures(configs, results, world_chunk)))
-    if args.plots:
-        from orbital_jax import plotting
-
-        plotting.survey_plots(args.out)
-    print(report.summary_table(summary))
-    print(f"{num_worlds} worlds × {len(configs)} configs in {wall:.1f} s; outputs in {args.out}/")
-    if args.compare:
-        new = report.read_csv(os.path.join(args.out, "runs.csv"))
-        diffs = report.compare(new, report.read_csv(args.compare))
-        if diffs:
-            print(f"{len(diffs)} difference(s) from {args.compare}:")
-            print("\n".join("  " + d for d in diffs))
-            return 1
-        print(f"no difference from {args.compare}")
-    return 0
+    except KeyboardInterrupt:
+        print("orbital-survey: interrupted; nothing written", file=sys.stderr)
+        return 130
+    try:
+        if cores:  # every input checked here once: the children will not fail on it
+            return _run_local_processes(argv, cores)
+        if args.pin_core is None and args.process_id == 0:
+            _warn_about_ends(plan, args)
+        return _survey(args, plan)
+    except KeyboardInterrupt:  # the outputs are written whole or not at all (report.write_atomic)
+        print("orbital-survey: interrupted; the outputs in --out are those of the last finished run",
+              file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -3,7 +3,7 @@
 - attraction to the target: position control of the point P_t = (l1, 0), eqs. 2–4;
 - obstacle avoidance: orientation control along a limit cycle, eqs. 5–11, with θ̇_d exact (forward-mode
   derivative of the limit-cycle field along the robot's motion, not an ODE);
-- saturation of (v, w) that keeps their ratio (SPEC §4).
+- saturation of (v, w) that keeps their ratio (docs/method.md, step 9).
 """
 
 from __future__ import annotations

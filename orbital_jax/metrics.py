@@ -1,4 +1,4 @@
-"""Running metrics of SPEC §8, reduced inside the scan, and the per-world outcome derived from them."""
+"""Running metrics (docs/reference.md lists them with units), reduced inside the scan, and the per-world outcome derived from them."""
 
 from __future__ import annotations
 
@@ -38,7 +38,7 @@ def initial_metrics(world: World, params: Params) -> Metrics:
 
 
 def fold_clearance(m: Metrics, gap, t) -> Metrics:
-    """Fold the clearance `gap` of the pose reached after `t` periods in (SPEC §8). Every pose of a run is
+    """Fold the clearance `gap` of the pose reached after `t` periods in (docs/method.md, step 12). Every pose of a run is
     folded once: the pose at the start of each period by that period (reusing its perceptions), the
     final pose by `outcome`; folding the same pose twice changes nothing."""
     colliding = gap < 0
@@ -69,7 +69,8 @@ def update_metrics(m: Metrics, state: State, p_new, avoid, w, world: World, para
 
 
 def outcome(state: State, world: World, params: Params) -> Outcome:
-    """Per-world results of a finished rollout; times in seconds, −1 where the event did not happen."""
+    """Per-world results of a finished rollout; times in seconds, NaN where the event did not happen
+    (a naive mean over every world is then NaN, not a plausible number with −1s mixed in)."""
     m = fold_clearance(state.metrics, clearance(state.pose[:2], world, params), state.t)
     dt = params.dt
     return Outcome(
@@ -77,8 +78,8 @@ def outcome(state: State, world: World, params: Params) -> Outcome:
         collided=m.collided,
         timed_out=~m.reached & ~m.collided,
         success=m.reached & ~m.collided,
-        time_to_target=jnp.where(m.reached, m.reach_step * dt, -1.0),
-        collision_time=jnp.where(m.collided, m.collision_step * dt, -1.0),
+        time_to_target=jnp.where(m.reached, m.reach_step * dt, jnp.nan),
+        collision_time=jnp.where(m.collided, m.collision_step * dt, jnp.nan),
         penetration=m.penetration,
         path_length=m.path_length,
         min_clearance=m.min_clearance,

@@ -293,14 +293,14 @@ def _period(s: dict, c: dict, p: Params) -> dict:
 def _outcome(s: dict, c: dict, p: Params, dtype) -> Outcome:
     """method.md "Outcomes after a rollout", numpy arrays of shape (B,)."""
     reached, collided = s["reached"], s["collided"]
-    minus_one = np.asarray(-1.0, dtype)
+    nan = np.asarray(np.nan, dtype)
     return Outcome(
         reached=reached,
         collided=collided,
         timed_out=~reached & ~collided,
         success=reached & ~collided,
-        time_to_target=np.where(reached, s["reach_step"].astype(dtype) * p.dt, minus_one),
-        collision_time=np.where(collided, s["collision_step"].astype(dtype) * p.dt, minus_one),
+        time_to_target=np.where(reached, s["reach_step"].astype(dtype) * p.dt, nan),
+        collision_time=np.where(collided, s["collision_step"].astype(dtype) * p.dt, nan),
         penetration=s["penetration"],
         path_length=s["path_length"],
         min_clearance=s["min_clearance"],

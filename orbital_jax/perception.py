@@ -1,4 +1,4 @@
-"""Perceptions of fig. 1 (SPEC §2): D_RO, D_TO, D_PRO, the segment distance and R_I, for all obstacles.
+"""Perceptions of fig. 1: D_RO, D_TO, D_PRO, the segment distance and R_I, for all obstacles.
 
 Per-obstacle arrays have the obstacle axis first and the world's batch axes (if any) after it, see
 `simulate`: (N,) for one world, (N, slots) in the survey.

@@ -721,8 +721,8 @@ def failing_runs(failures: tuple, limit: int = 6) -> list[tuple[dict, str, str, 
     if not worlds:
         return []
     queues: dict[str, list] = {}
-    for w_raw, world in zip(raw["worlds"], worlds):
-        meta = w_raw.get("meta") or {}
+    for i, (w_raw, world) in enumerate(zip(raw["worlds"], worlds)):
+        meta = {**(w_raw.get("meta") or {}), "world": w_raw.get("id", i)}  # the world's id names its panel
         for config, kind in (meta.get("failures") or {}).items():
             p = _config_params(config, params)
             if p is not None:
@@ -739,19 +739,28 @@ def failing_runs(failures: tuple, limit: int = 6) -> list[tuple[dict, str, str, 
     return [(meta, config, kind, run) for (meta, config, kind, _, _), run in zip(picked, runs)]
 
 
-def save_failures_page(path: str, failures: tuple | None, limit: int = 6) -> str:
-    """One page with up to `limit` failing worlds and their re-run trajectories (coloured by controller)."""
+def failures_figure(failures: tuple | None, limit: int = 6) -> Figure:
+    """The failure page: up to `limit` failing worlds of a parsed failures.json and their re-run
+    trajectories (coloured by controller), or a short page saying there is none. At least 6.5 inches wide,
+    the title on two lines and the legend in at most `columns + 1` columns, so that with one panel the
+    title and legend still fit."""
     from .stats import failure_type
 
     runs = failing_runs(failures, limit) if failures else []
-    cols = 3 if len(runs) > 2 else max(len(runs), 1)
-    rows = max(1, math.ceil(len(runs) / cols))
-    fig = Figure(figsize=(5.2 * cols, 5.3 * rows + 0.6), layout="constrained")
-    axes = fig.subplots(rows, cols, squeeze=False).ravel()
+    title = (f"Failing worlds of the survey (up to {limit})\n"
+             "re-run with rollout(record=True), params from failures.json")
     if not runs:
-        axes[0].text(0.5, 0.5, "no failing world in this survey", ha="center", va="center", fontsize=12,
-                     transform=axes[0].transAxes)
-        axes[0].set_axis_off()
+        fig = Figure(figsize=(6.5, 2.4), layout="constrained")
+        ax = fig.subplots()
+        ax.text(0.5, 0.5, "no failing world in this survey", ha="center", va="center", fontsize=12,
+                transform=ax.transAxes)
+        ax.set_axis_off()
+        fig.suptitle(title, fontsize=11)
+        return fig
+    cols = min(len(runs), 3)
+    rows = math.ceil(len(runs) / cols)
+    fig = Figure(figsize=(max(5.2 * cols, 6.5), 5.3 * rows + 1.0), layout="constrained")
+    axes = fig.subplots(rows, cols, squeeze=False).ravel()
     for ax, (meta, config, kind, run) in zip(axes, runs):
         o = run.outcome
         again = failure_type(bool(o.reached), bool(o.collided), int(o.switches)) or "success"
@@ -773,10 +782,17 @@ def save_failures_page(path: str, failures: tuple | None, limit: int = 6) -> str
     handles = controller_handles() + [
         Line2D([], [], ls="none", marker="o", ms=7, mfc="none", mec="magenta", mew=1.2,
                label="avoiding with v < 0.1 m/s (saturation: turning on the spot)")]
-    fig.legend(handles=handles, loc="outside lower center", ncols=3, fontsize=8)
-    fig.suptitle(f"Failing worlds of the survey (up to {limit}; re-run with rollout(record=True), "
-                 "params from failures.json)", fontsize=11)
-    return save_figure(fig, path)
+    fig.legend(handles=handles, loc="outside lower center", ncols=min(cols + 1, 3), fontsize=8)
+    fig.suptitle(title, fontsize=11)
+    # lay out once more from the drawn state: the first constrained layout of these equal-aspect panels
+    # can leave them overlapping the titles and the legend (tick labels change once the panels are shrunk)
+    fig.draw_without_rendering()
+    return fig
+
+
+def save_failures_page(path: str, failures: tuple | None, limit: int = 6) -> str:
+    """Write `failures_figure(failures, limit)` to `path`; returns `path`."""
+    return save_figure(failures_figure(failures, limit), path)
 
 
 SURVEY_FILES = ("survey_time_to_target.png", "survey_gain.png", "survey_outcomes.png", "survey_failures.png")

@@ -32,7 +32,7 @@ class Scene(NamedTuple):
 
 
 class Perception(NamedTuple):
-    """The perceptions of one obstacle (fig. 1, SPEC §2)."""
+    """The perceptions of one obstacle (fig. 1)."""
 
     d_ro: float
     d_to: float
@@ -100,7 +100,7 @@ def wrap(a: float) -> float:
 
 
 def perceive(p, world_obstacle, target, params: Params) -> Perception:
-    """Step 1 (fig. 1, SPEC §2): D_RO, D_TO, D_PRO, distance to the segment [p, T], R_I = R_R + R_O + margin."""
+    """Step 1 (fig. 1): D_RO, D_TO, D_PRO, distance to the segment [p, T], R_I = R_R + R_O + margin."""
     (px, py), (cx, cy, ro), (tx, ty) = p, world_obstacle, target
     d_ro = math.hypot(px - cx, py - cy)
     d_to = math.hypot(tx - cx, ty - cy)
@@ -200,7 +200,7 @@ def attraction_law(p, theta: float, target, params: Params):
 
 
 def saturate(v: float, w: float, v_max: float, w_max: float) -> tuple[float, float]:
-    """Step 9, SPEC §4: scale (v, w) by min(1, v_max/|v|, w_max/|w|); a zero speed imposes no limit."""
+    """Step 9 (docs/method.md): scale (v, w) by min(1, v_max/|v|, w_max/|w|); a zero speed imposes no limit."""
     scale = 1.0
     if v != 0.0:
         scale = min(scale, v_max / abs(v))
@@ -210,7 +210,7 @@ def saturate(v: float, w: float, v_max: float, w_max: float) -> tuple[float, flo
 
 
 def clearance(p, scene: Scene, params: Params) -> float:
-    """Step 12, SPEC §8: min over valid obstacles of |p − c_i| − R_R − R_O,i (+inf with none)."""
+    """Step 12 (docs/method.md): min over valid obstacles of |p − c_i| − R_R − R_O,i (+inf with none)."""
     return min((math.hypot(p[0] - cx, p[1] - cy) - params.robot_radius - ro
                 for _, cx, cy, ro in scene.obstacles), default=math.inf)
 
@@ -300,8 +300,8 @@ def outcome(state: State, scene: Scene, params: Params) -> Outcome:
         collided=state.collided,
         timed_out=not state.reached and not state.collided,
         success=state.reached and not state.collided,
-        time_to_target=state.reach_step * params.dt if state.reached else -1.0,
-        collision_time=state.collision_step * params.dt if state.collided else -1.0,
+        time_to_target=state.reach_step * params.dt if state.reached else math.nan,
+        collision_time=state.collision_step * params.dt if state.collided else math.nan,
         penetration=state.penetration,
         path_length=state.path_length,
         min_clearance=state.min_clearance,

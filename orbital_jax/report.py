@@ -25,7 +25,7 @@ def _cell(name: str, value) -> str:
         return str(int(value))
     if name in ("switches", "steps"):
         return str(int(value))
-    if name in ("time_to_target", "collision_time") and value < 0:
+    if name in ("time_to_target", "collision_time") and np.isnan(value):
         return ""  # the event did not happen
     return f"{float(value):.6g}"
 
@@ -36,7 +36,7 @@ def runs_rows(configs: Sequence[Config], results: dict, world_ids: np.ndarray):
     sweep_keys = [k for k, _ in configs[0].sweep]
     yield ["world", "mode", *sweep_keys, *OUTCOME_COLUMNS, *NUMBER_COLUMNS]
     for c, config in enumerate(configs):
-        fixed = [config.mode, *(f"{v:g}" for _, v in config.sweep)]
+        fixed = [config.mode, *(f"{v:.10g}" for _, v in config.sweep)]
         columns = [results[n][c] for n in OUTCOME_COLUMNS + NUMBER_COLUMNS]
         for i, world in enumerate(world_ids):
             yield [str(int(world)), *fixed,
@@ -82,33 +82,62 @@ def read_csv(path: str) -> list[dict]:
         return list(csv.DictReader(handle))
 
 
-def compare(new: list[dict], baseline: list[dict], time_tol: float = 0.5, rel_tol: float = 0.01) -> list[str]:
-    """Readable differences between two runs tables: a changed outcome, or a time to target that moved by
-    more than max(time_tol seconds, rel_tol × baseline). Rows are matched on every non-metric column."""
+def differences(new: list[dict], baseline: list[dict], time_tol: float = 0.5,
+                rel_tol: float = 0.01) -> list[tuple[str, str, str, str]]:
+    """(row label, column, baseline value, new value) for each difference between two runs tables: a
+    changed outcome, or a time to target that moved by more than max(time_tol seconds, rel_tol × baseline).
+    Rows are matched on every non-metric column; a row in one table only has the column "row" and the
+    values "missing" / "present"."""
     metric = set(OUTCOME_COLUMNS) | set(NUMBER_COLUMNS)
 
     def key(row):
         return tuple((k, v) for k, v in row.items() if k not in metric)
+
+    def label(k):
+        return ", ".join(f"{a}={b}" for a, b in k)
 
     old = {key(r): r for r in baseline}
     diffs = []
     seen = set()
     for row in new:
         k = key(row)
-        label = ", ".join(f"{a}={b}" for a, b in k)
         if k not in old:
-            diffs.append(f"{label}: not in the baseline")
+            diffs.append((label(k), "row", "missing", "present"))
             continue
         seen.add(k)
         ref = old[k]
-        for name in OUTCOME_COLUMNS:
-            if row[name] != ref[name]:
-                diffs.append(f"{label}: {name} {ref[name]} -> {row[name]}")
+        diffs += [(label(k), name, ref[name], row[name]) for name in OUTCOME_COLUMNS if row[name] != ref[name]]
         a, b = ref["time_to_target"], row["time_to_target"]
         if a and b and abs(float(a) - float(b)) > max(time_tol, rel_tol * float(a)):
-            diffs.append(f"{label}: time_to_target {a} -> {b}")
-    diffs += [f"{', '.join(f'{a}={b}' for a, b in k)}: missing from this run" for k in old if k not in seen]
-    return diffs
+            diffs.append((label(k), "time_to_target", a, b))
+    return diffs + [(label(k), "row", "present", "missing") for k in old if k not in seen]
+
+
+def compare(new: list[dict], baseline: list[dict], time_tol: float = 0.5, rel_tol: float = 0.01) -> list[str]:
+    """The differences of `differences`, one readable line each."""
+    where = {"missing": "not in the baseline", "present": "missing from this run"}
+    return [f"{label}: {where[a]}" if name == "row" else f"{label}: {name} {a} -> {b}"
+            for label, name, a, b in differences(new, baseline, time_tol, rel_tol)]
+
+
+def compare_summary(diffs: list[tuple[str, str, str, str]], rows: int) -> str:
+    """A few lines on `differences`' output for a table of `rows` rows: how many rows differ, which
+    columns changed and how often, and the largest change (of time to target if any moved)."""
+    if not diffs:
+        return f"no difference in {rows} rows"
+    counts = {}
+    for _, name, _, _ in diffs:
+        counts[name] = counts.get(name, 0) + 1
+    changed = ", ".join(f"{name} {n}" for name, n in sorted(counts.items(), key=lambda c: -c[1]))
+    lines = [f"{len({d[0] for d in diffs})} of {rows} rows differ: {changed}"]
+    times = [d for d in diffs if d[1] == "time_to_target"]
+    if times:
+        label, name, a, b = max(times, key=lambda d: abs(float(d[3]) - float(d[2])))
+        lines.append(f"largest change: {name} at {label}: {a} -> {b} ({float(b) - float(a):+.3g} s)")
+    else:
+        label, name, a, b = diffs[0]
+        lines.append(f"largest change: {name} at {label}: {a} -> {b}")
+    return "\n".join(lines)
 
 
 def _pct(x) -> str:

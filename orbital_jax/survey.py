@@ -24,7 +24,7 @@ from tqdm.auto import tqdm
 
 from .metrics import outcome
 from .simulate import finished, init_state, step
-from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, Outcome, Params, World
+from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, Outcome, Params, World, num_steps_for
 
 # Named configurations: Params overrides on top of the run's base params.
 MODES: dict[str, dict[str, bool]] = {
@@ -37,6 +37,12 @@ MODES: dict[str, dict[str, bool]] = {
     "orbital-rule1-centre": {"orbital": True, "rule1_edge": False},
 }
 
+# Params fields read when a world is built rather than while it runs: the default target radius of a world
+# that gives none, and the robot radius and margin with which the families keep the start and the target
+# outside every circle of influence (and world files check that no obstacle holds them). Configurations that
+# differ in them run on worlds built with their own values (`world_groups`).
+WORLD_PARAMS: tuple[str, ...] = ("robot_radius", "margin", "target_radius")
+
 TRACE_COUNT = {"chunk": 0}  # incremented each time the chunk kernel is traced (tests count compilations)
 
 
@@ -48,15 +54,33 @@ class Config:
     sweep: tuple[tuple[str, float], ...]
     params: Params
 
+    @property
+    def name(self) -> str:
+        """The mode and its sweep values, as the survey's tables label it: `orbital dt=0.05`."""
+        return self.mode + "".join(f" {k}={v:.10g}" for k, v in self.sweep)
+
 
 def make_configs(base: Params, modes: Sequence[str], sweep: Mapping[str, Sequence[float]] = {}) -> list[Config]:
-    """Every mode at every point of the sweep grid (the product of the sweep values)."""
+    """Every mode at every point of the sweep grid (the product of the sweep values). A sweep key that a
+    mode sets (e.g. `orbital`), a repeated mode or a repeated sweep value is an error: it would give
+    configurations that are not what their names say, or two of the same name."""
     unknown = [m for m in modes if m not in MODES]
     if unknown:
         raise ValueError(f"unknown mode {unknown[0]!r}; choose from {', '.join(MODES)}")
+    if not modes:
+        raise ValueError("no mode given")
+    repeated = [m for m in set(modes) if list(modes).count(m) > 1]
+    if repeated:
+        raise ValueError(f"mode {repeated[0]!r} is given twice")
     bad = [k for k in sweep if k not in PARAM_NAMES]
     if bad:
         raise ValueError(f"unknown parameter {bad[0]!r} in --sweep")
+    for key, values in sweep.items():
+        setters = [m for m in modes if key in MODES[m]]
+        if setters:
+            raise ValueError(f"--sweep {key}: the mode {setters[0]!r} sets it; sweep other fields, or pick modes")
+        if len(set(values)) < len(values) or not len(values):
+            raise ValueError(f"--sweep {key}: needs distinct values, got {', '.join(map(str, values))}")
     keys = list(sweep)
     configs = []
     for values in itertools.product(*(sweep[k] for k in keys)):
@@ -64,6 +88,21 @@ def make_configs(base: Params, modes: Sequence[str], sweep: Mapping[str, Sequenc
         for mode in modes:
             configs.append(Config(mode, point, base.replace(**dict(point), **MODES[mode])))
     return configs
+
+
+def world_groups(configs: Sequence[Config]) -> list[list[int]]:
+    """The configurations' indices grouped by their `WORLD_PARAMS` values (groups in order of first
+    appearance): each group runs on worlds built with its own values, as a run with those values as its
+    base params would. Without a sweep over one of them there is a single group."""
+    groups: dict[tuple, list[int]] = {}
+    for c, config in enumerate(configs):
+        groups.setdefault(tuple(float(getattr(config.params, k)) for k in WORLD_PARAMS), []).append(c)
+    return list(groups.values())
+
+
+def horizon(configs: Sequence[Config]) -> int:
+    """The static number of periods that lets every configuration run to its own t_max at its own dt."""
+    return num_steps_for(stack_params(configs, np.float64))
 
 
 def stack_params(configs: Sequence[Config], dtype) -> Params:
@@ -205,7 +244,7 @@ def run(
     world_chunk: Callable[[np.ndarray], World],
     num_worlds: int,
     configs: Sequence[Config],
-    num_steps: int,
+    num_steps: int | None = None,
     chunk: int = 1024,
     dtype=np.float32,
     progress: bool = True,
@@ -223,9 +262,12 @@ def run(
     live slots at its end): 256 slots halved to 128 and chunks of 1024 worlds are the default on 2 cores
     (docs/benchmarks.md). Only the per-world outcomes are kept: memory is bounded by the
     chunk, whatever `num_worlds`.
-    Returns the Outcome fields as numpy arrays (len(configs), num_worlds); `stats`, if given, receives
-    the computed slot-steps and the live world-steps.
+    `num_steps` caps every run (default `horizon(configs)`: each configuration runs to its own t_max at
+    its own dt; a smaller cap stops the runs there). Returns the Outcome fields as numpy arrays
+    (len(configs), num_worlds); `stats`, if given, receives the computed slot-steps and the live
+    world-steps.
     """
+    num_steps = horizon(configs) if num_steps is None else num_steps
     if chunk < 1 or slots < 1 or (min_slots is not None and min_slots < 1):
         raise ValueError(f"chunk, slots and min_slots must be at least 1, got {chunk}, {slots} and {min_slots}")
     if not 1 <= devices <= len(jax.local_devices()):

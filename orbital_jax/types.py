@@ -24,7 +24,7 @@ def _pytree(cls):
 
 @_pytree
 class Params:
-    """Controller and simulation parameters (SPEC §9 gives the author's values; README justifies each).
+    """Controller and simulation parameters (the author's course values where he gives one; README justifies each).
 
     Scalars, or arrays of equal leading shape for a sweep (`vmap` over params).
     """
@@ -37,7 +37,7 @@ class Params:
     w_max: Array = 2.0  # angular speed limit [rad/s]
     k: Array = 0.1  # K, attraction gain, eq. 3 [1/s] (author)
     k_p: Array = 15.0  # K_p, heading gain, eq. 9 [1/s] (author)
-    l1: Array = 0.1  # l1, abscissa of the controlled point P_t [m]; must be <= R_T (SPEC §4)
+    l1: Array = 0.1  # l1, abscissa of the controlled point P_t [m]; must be <= R_T so that the axle centre ends in the target
     xi: Array = 0.3  # ξ, attractive-phase offset R_c = R_I − ξ, Rule 3 [m] (author)
     rc_growth: Array = 0.3  # repulsive-phase growth of R_c [m/s] (author: 0.03 m per 0.1 s)
     dt: Array = 0.1  # control period [s] (author)
@@ -64,8 +64,13 @@ FLAG_NAMES: tuple[str, ...] = ("orbital", "rule2", "rule3", "rule1_edge", "stop_
 
 
 def num_steps_for(params: Params) -> int:
-    """Number of control periods in `t_max` (a concrete, static value for `rollout`)."""
-    return int(math.floor(float(np.max(params.t_max)) / float(np.min(params.dt)) + 0.5))
+    """The static horizon for `rollout` and the survey: the most control periods round(t_max / dt) that
+    any configuration of `params` (scalars, or stacked configurations) runs. Counted in float32 and in
+    float64, the larger taken, so that it covers the count `simulate.finished` stops each run at in
+    either precision; a run stops at its own count, never at a larger horizon."""
+    counts = [np.floor(np.asarray(params.t_max, real) / np.asarray(params.dt, real) + real(0.5))
+              for real in (np.float32, np.float64)]
+    return int(max(np.max(c) for c in counts))
 
 
 @_pytree
@@ -137,7 +142,7 @@ def stack_worlds(worlds: Sequence[World], num_slots: int | None = None) -> World
 
 @_pytree
 class Metrics:
-    """Running metrics of SPEC §8, reduced inside the scan (counts in control periods)."""
+    """Running metrics (docs/reference.md), reduced inside the scan (counts in control periods)."""
 
     reached: Array  # bool
     reach_step: Array  # int32, first period with |p − T| <= R_T, −1 if never
@@ -185,14 +190,14 @@ class Trajectory:
 
 @_pytree
 class Outcome:
-    """Per-world results of a run (SPEC §8), derived from the final `State`."""
+    """Per-world results of a run (runs.csv's columns, docs/reference.md), derived from the final `State`."""
 
     reached: Array
     collided: Array
     timed_out: Array  # neither reached nor collided
     success: Array  # reached and never collided
-    time_to_target: Array  # [s], NaN-free: −1 when not reached
-    collision_time: Array  # [s], −1 when no collision
+    time_to_target: Array  # [s], NaN when not reached
+    collision_time: Array  # [s], NaN when no collision
     penetration: Array
     path_length: Array
     min_clearance: Array

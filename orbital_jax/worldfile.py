@@ -1,10 +1,11 @@
-"""World files (SPEC §10): JSON `{"params": {...}, "worlds": [world, ...]}`, read with full validation
-and written for replay.
+"""World files (docs/reference.md): JSON `{"params": {...}, "worlds": [world, ...]}`, read with full
+validation and written for replay.
 
-A world: `{"start": [x, y], "heading": θ, "target": [x, y], "target_radius": r, "obstacles": [[x, y, r], ...]}`
-(`heading` and `target_radius` optional). A world may carry a `"meta"` object (ignored on reading: the
-survey writes there why a world failed). Every problem is reported as one `WorldFileError` naming the
-world index and the field.
+A world: `{"id": 17, "start": [x, y], "heading": θ, "target": [x, y], "target_radius": r,
+"obstacles": [[x, y, r], ...]}` (`id`, `heading` and `target_radius` optional; `id` is a non-negative
+integer, unique in the file, that names the world in runs.csv, by default its position). A world may carry a
+`"meta"` object (ignored on reading: the survey writes there why a world failed). Every problem is reported
+as one `WorldFileError` naming the world index and the field.
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import numpy as np
 
 from .types import FLAG_NAMES, PARAM_NAMES, Params, World, make_world, stack_worlds
 
-WORLD_FIELDS = {"start", "heading", "target", "target_radius", "obstacles", "meta"}
+WORLD_FIELDS = {"id", "start", "heading", "target", "target_radius", "obstacles", "meta"}
 POSITIVE_PARAMS = {"dt", "t_max", "speed", "v_max", "w_max", "k", "k_p", "l1", "target_radius"}
 NON_NEGATIVE_PARAMS = {"robot_radius", "margin", "xi", "rc_growth"}
 
@@ -58,7 +59,7 @@ def parse_param_value(name: str, value: Any, where: str = "params") -> float | b
 
 
 def check_params(params: Params, where: str = "params") -> Params:
-    """Consistency checks that involve several fields (SPEC §4: l1 ≤ R_T; dt ≤ t_max; w_max·t_max ≤ 1e5)."""
+    """Consistency checks that involve several fields (l1 ≤ R_T, so that the axle centre ends in the target; dt ≤ t_max; w_max·t_max ≤ 1e5)."""
     if float(params.l1) > float(params.target_radius):
         raise WorldFileError(f"{where}: l1 = {params.l1} must be <= target_radius = {params.target_radius}")
     if float(params.dt) > float(params.t_max):
@@ -106,8 +107,22 @@ def _world(raw: Any, i: int, params: Params) -> World:
     return make_world(start, target, obstacles, heading, target_radius, params=params)
 
 
-def loads(text: str, base: Params = Params(), source: str = "world file") -> tuple[Params, list[World]]:
-    """Parse and validate a world file's text; its `params` override `base`."""
+def world_ids(raw_worlds: list) -> np.ndarray:
+    """Each world's `id` (its position in the file where it gives none); ids must be unique."""
+    ids, first = [], {}
+    for i, raw in enumerate(raw_worlds):
+        value = raw.get("id", i) if isinstance(raw, dict) else i
+        if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+            raise WorldFileError(f"world {i}: field 'id' must be a non-negative integer, got {json.dumps(value)}")
+        if value in first:
+            raise WorldFileError(f"world {i}: id {value} is also the id of world {first[value]}")
+        first[value] = i
+        ids.append(value)
+    return np.asarray(ids, dtype=np.int64)
+
+
+def parse(text: str, source: str = "world file") -> tuple[dict, list]:
+    """A world file's text as its validated `params` overrides and its list of (not yet built) worlds."""
     try:
         raw = json.loads(text)
     except json.JSONDecodeError as error:
@@ -120,27 +135,58 @@ def loads(text: str, base: Params = Params(), source: str = "world file") -> tup
     overrides = raw.get("params", {}) or {}
     if not isinstance(overrides, dict):
         raise WorldFileError(f"{source}: 'params' must be an object")
-    params = check_params(base.replace(**{k: parse_param_value(k, v) for k, v in overrides.items()}))
     if not isinstance(raw["worlds"], list) or not raw["worlds"]:
         raise WorldFileError(f"{source}: 'worlds' must be a non-empty list")
-    return params, [_world(w, i, params) for i, w in enumerate(raw["worlds"])]
+    return {k: parse_param_value(k, v) for k, v in overrides.items()}, raw["worlds"]
+
+
+def build(raw_worlds: list, params: Params) -> list[World]:
+    """The worlds of a parsed file, validated against `params` (its robot radius and default target radius)."""
+    return [_world(w, i, params) for i, w in enumerate(raw_worlds)]
+
+
+def loads(text: str, base: Params = Params(), source: str = "world file") -> tuple[Params, list[World]]:
+    """Parse and validate a world file's text; its `params` override `base`."""
+    overrides, raw_worlds = parse(text, source)
+    params = check_params(base.replace(**overrides))
+    world_ids(raw_worlds)
+    return params, build(raw_worlds, params)
+
+
+def read(path: str) -> str:
+    """A world file's text; an unreadable file is a `WorldFileError`."""
+    try:
+        with open(path, encoding="utf-8") as handle:
+            return handle.read()
+    except (OSError, UnicodeDecodeError) as error:
+        reason = getattr(error, "strerror", None) or "not UTF-8 text"
+        raise WorldFileError(f"{path}: cannot read ({reason})") from None
 
 
 def load(path: str, base: Params = Params()) -> tuple[Params, World]:
     """Read a world file into its Params and one batched World (padded to the largest obstacle count)."""
-    try:
-        with open(path, encoding="utf-8") as handle:
-            text = handle.read()
-    except OSError as error:
-        raise WorldFileError(f"{path}: cannot read ({error.strerror})") from None
-    params, worlds = loads(text, base, source=path)
+    params, worlds = loads(read(path), base, source=path)
     return params, stack_worlds(worlds)
 
 
-def world_to_json(world: World, meta: dict | None = None) -> dict:
+def ends_in_influence(world: World, params: Params) -> list[str]:
+    """Why a world's start or target lies inside a circle of influence (R_I = R_R + R_O + margin), one text
+    per case; [] when neither does. Inside one, the avoidance controller may never let go: the orbital test
+    sees the obstacle near the segment to the target for ever, and the robot circles it."""
+    obstacles = np.asarray(world.obstacles)[np.asarray(world.valid)]
+    r_infl = float(params.robot_radius) + obstacles[:, 2] + float(params.margin)
+    found = []
+    for end, point in (("start", world.start), ("target", world.target)):
+        inside = np.flatnonzero(np.hypot(*(obstacles[:, :2] - np.asarray(point)).T) < r_infl)
+        found += [f"the {end} is inside obstacle {j}'s circle of influence (R_I = {r_infl[j]:.2f} m)" for j in inside]
+    return found
+
+
+def world_to_json(world: World, meta: dict | None = None, id: int | None = None) -> dict:
     """One world (unbatched, numpy leaves) in the file format, valid obstacles only."""
     obstacles = np.asarray(world.obstacles)[np.asarray(world.valid)]
-    out = {
+    out = {} if id is None else {"id": int(id)}
+    out |= {
         "start": [float(v) for v in np.asarray(world.start)],
         "heading": float(world.heading),
         "target": [float(v) for v in np.asarray(world.target)],

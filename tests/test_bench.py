@@ -3,8 +3,11 @@ is asserted: timings belong in docs/benchmarks.md)."""
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
+
+import pytest
 
 from experiments import bench
 
@@ -44,3 +47,19 @@ def test_bench_rejects_bad_counts(capsys):
     assert bench.main(["--obstacles", "0"]) == 2
     assert bench.main(["--processes", "999"]) == 2
     assert len(capsys.readouterr().err.strip().splitlines()) == 6
+
+
+def test_help_is_complete(capsys):
+    with pytest.raises(SystemExit) as done:
+        bench.main(["--help"])
+    assert done.value.code == 0
+    text = capsys.readouterr().out
+    flat = " ".join(text.split())  # argparse wraps the flags' help: compare without line breaks
+    first, _, rest = bench.__doc__.partition("\n\n")
+    assert first.endswith(".") and f"\n\n{first}\n\n" in text  # the whole first line, as the description
+    assert rest.strip() in text  # the rest as the epilog, with its line breaks and indented examples
+    shown = [a for a in bench.build_parser()._actions if a.help != argparse.SUPPRESS and a.dest != "help"]
+    for action in shown:
+        assert "(default " in action.help, action.option_strings
+        assert f"{action.option_strings[0]} {action.metavar or action.dest.upper()}" in text
+        assert " ".join(action.help.split()) in flat, action.option_strings

@@ -1,5 +1,7 @@
-"""The figure gallery: `orbital-figures --quick` writes every expected PNG, each a real picture; all the
-trajectory figures share one compiled batched rollout; bad input gets one error line and exit 2."""
+"""The figure gallery: `orbital-figures --quick` writes every expected PNG into figures/ under the working
+directory (never into the repository's docs/figures), each a real picture; all the trajectory figures share
+one compiled batched rollout; the failure page fits its figure with or without failing worlds; bad input
+gets one error line and exit 2."""
 
 from __future__ import annotations
 
@@ -14,30 +16,44 @@ matplotlib.use("Agg")
 import matplotlib.image as mpimg  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
+from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
+from matplotlib.text import Text  # noqa: E402
 
 from experiments import figures  # noqa: E402
-from orbital_jax import plotting  # noqa: E402
+from orbital_jax import Params, plotting, scenarios  # noqa: E402
 
 EXPECTED = figures.FIGURE_FILES + plotting.SURVEY_FILES
 
 
 @pytest.fixture(scope="module")
 def gallery(tmp_path_factory):
-    """Run the quick gallery once: (output folder, exit status, printed lines, batch traces during it)."""
-    out = tmp_path_factory.mktemp("figures")
+    """Run the quick gallery once, without --out, from an empty working directory: (output folder, exit
+    status, printed lines, batch traces during it). The output folder is <working directory>/figures."""
+    cwd = tmp_path_factory.mktemp("cwd")
     traces = plotting.TRACE_COUNT["batch"]
     printed = io.StringIO()
-    with contextlib.redirect_stdout(printed):
-        status = figures.main(["--out", str(out), "--quick"])
+    with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(printed):
+        mp.chdir(cwd)
+        status = figures.main(["--quick"])
     lines = printed.getvalue().splitlines()
-    return out, status, lines, plotting.TRACE_COUNT["batch"] - traces
+    return cwd / "figures", status, lines, plotting.TRACE_COUNT["batch"] - traces
 
 
 def test_exit_status_and_printed_paths(gallery):
     out, status, lines, _ = gallery
     assert status == 0
     assert sorted(os.path.basename(line) for line in lines) == sorted(EXPECTED)
-    assert all(os.path.isfile(line) for line in lines)
+    assert all((out.parent / line).is_file() for line in lines)
+
+
+def test_default_out_is_figures_under_the_working_directory(gallery):
+    """No --out: everything lands in ./figures and nothing else is written (the committed docs/figures,
+    and so `git status`, stay untouched)."""
+    out, _, lines, _ = gallery
+    assert os.listdir(out.parent) == ["figures"]
+    assert sorted(os.listdir(out)) == sorted(EXPECTED)
+    assert all(os.path.dirname(line) == "figures" for line in lines), lines
+    assert figures.build_parser().get_default("out") == "figures"
 
 
 @pytest.mark.parametrize("name", EXPECTED)
@@ -78,3 +94,43 @@ def test_malformed_survey_and_bad_flags_exit_2(tmp_path, capsys):
     assert figures.main(["--out", str(tmp_path / "file")]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 3 and all(line.startswith("orbital-figures: error:") for line in err), err
+
+
+def _layout_problems(fig) -> list[str]:
+    """The figure-level texts (title), legends and panels of `fig` that its edges cut, and the texts and
+    legends that overlap a panel (with its titles and tick labels)."""
+    FigureCanvasAgg(fig)  # a bare Figure has no renderer
+    fig.canvas.draw()
+    renderer = fig.canvas.get_renderer()
+    page = fig.bbox
+    tops = [(repr(t.get_text()), t.get_window_extent(renderer)) for t in fig.texts if t.get_text()]
+    tops += [("legend", legend.get_window_extent(renderer)) for legend in fig.legends]
+    panels = [(f"panel {i}", ax.get_tightbbox(renderer)) for i, ax in enumerate(fig.axes) if ax.axison]
+    problems = [f"{name} cut by the figure's edge" for name, box in tops + panels
+                if not (page.x0 <= box.x0 and box.x1 <= page.x1 and page.y0 <= box.y0 and box.y1 <= page.y1)]
+    problems += [f"{name} overlaps {panel}" for name, box in tops for panel, pbox in panels
+                 if box.overlaps(pbox)]
+    return problems
+
+
+NO_FAILURE = ({"worlds": []}, None, [])  # parse_failures of a failures.json without failing world
+
+
+def _one_failure() -> tuple:
+    """A parsed failures.json holding one world (fig. 3's) marked as failing in the reactive mode."""
+    p = Params()
+    return {"worlds": [{"meta": {"world": 3, "failures": {"reactive": "trapped"}}}]}, p, [scenarios.fig3(p)]
+
+
+@pytest.mark.parametrize("failures", [None, NO_FAILURE, "one"], ids=["no-file", "no-failure", "one-failure"])
+def test_failure_page_fits_its_figure(failures):
+    """The failure page keeps its title, legend and panels inside the figure and apart, even when it has
+    no panel (it used to be one panel wide, cutting the title and legend) or a single one."""
+    fig = plotting.failures_figure(_one_failure() if failures == "one" else failures)
+    problems = _layout_problems(fig)
+    assert not problems, problems
+    texts = [t.get_text() for t in fig.findobj(Text)]
+    if failures == "one":
+        assert sum(ax.axison for ax in fig.axes) == 1 and fig.legends
+    else:
+        assert "no failing world in this survey" in texts and not fig.legends

@@ -18,6 +18,7 @@ import pytest
 import orbital_jax as oj
 from orbital_jax import scenarios, worlds
 from orbital_jax.types import OUTCOME_NAMES
+from outputs import badly_formed
 
 P = oj.Params()
 N = oj.num_steps_for(P)  # 2000
@@ -31,11 +32,6 @@ def _run(batch, params, num_steps):
 
 def _np(tree):
     return jax.tree.map(np.asarray, tree)
-
-
-def _finite_leaves(tree):
-    return {name: np.all(np.isfinite(np.asarray(getattr(tree, name), dtype=np.float64)))
-            for name in OUTCOME_NAMES}
 
 
 def _pad(batch: oj.World, num_slots: int) -> oj.World:
@@ -73,8 +69,7 @@ def test_outputs_finite_over_1000_random_worlds():
     assert _influence_overlaps(dense).mean() > 0.9  # the dense family does overlap
     for label, params in MODES.items():
         out = _np(_run(batch, params, N))
-        bad = {name: ok for name, ok in _finite_leaves(out).items() if not ok}
-        assert not bad, (label, sorted(bad))
+        assert not badly_formed(out), (label, badly_formed(out))
         assert np.all(out.steps > 0)
         assert np.all(out.min_clearance < 1e3)
     print(f"1000 worlds x 2 modes x {N} periods: {time.perf_counter() - t0:.1f} s")

@@ -17,6 +17,7 @@ import pytest
 import orbital_jax as oj
 from orbital_jax import control, orbital, perception, reference, selection
 from orbital_jax.control import CLOCKWISE, COUNTER_CLOCKWISE
+from outputs import badly_formed
 
 SLOTS = 3  # obstacle slots of every constructed world in this module (one compiled rollout)
 N_REC = 2000  # periods of every recorded rollout in this module (200 s at the default dt)
@@ -558,7 +559,7 @@ def test_singular_points_stay_finite(name):
             assert int(after.t) == 3, name  # the periods were computed, not frozen
             assert _all_finite(after), (name, heading)
     out, traj = record(w)
-    assert _all_finite(out) and _all_finite(traj), name
+    assert not badly_formed(out) and _all_finite(traj), (name, badly_formed(out))
 
 
 @jax.jit

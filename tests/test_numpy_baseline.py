@@ -22,6 +22,7 @@ import pytest
 
 import orbital_jax as oj
 from orbital_jax import numpy_baseline, reference, worlds
+from outputs import badly_formed
 
 NUM_WORLDS = 32
 TOL = 1e-8
@@ -105,7 +106,7 @@ def test_options_change_nothing_and_stats_count_live_periods(runs, batch):
     compact_full, compact_full_stats = _strict_rollout(batch, params, n, False, compact=True, return_stats=True)
     for name in oj.types.OUTCOME_NAMES:
         for variant in (compact, full, compact_full):
-            assert np.array_equal(getattr(variant, name), getattr(out, name)), name
+            assert np.array_equal(getattr(variant, name), getattr(out, name), equal_nan=True), name
     live = int(out.steps.sum())  # a live world does one period per iteration, a finished one none
     assert stats == compact_stats == {"steps": int(out.steps.max()), "live_world_steps": live}
     assert full_stats == compact_full_stats == {"steps": n, "live_world_steps": live}
@@ -135,9 +136,8 @@ def test_singular_points_and_rule1_ties(orbital):
     batch = oj.stack_worlds(specials, num_slots=3)
     for n in (1, 400):
         out = _strict_rollout(batch, params, n)
-        for name in oj.types.OUTCOME_NAMES:  # no NaN; +inf only for a clearance with no obstacle
-            value = getattr(out, name)
-            assert np.all(np.isfinite(value) | (np.isposinf(value) & (name == "min_clearance"))), name
+        # NaN only for the time of an event that did not happen; +inf only for a clearance with no obstacle
+        assert not badly_formed(out, infinite_clearance=True), badly_formed(out, infinite_clearance=True)
         for i, world in enumerate(specials):
             ref = reference.rollout(world, params, n)
             for name in oj.types.OUTCOME_NAMES:
@@ -145,7 +145,8 @@ def test_singular_points_and_rule1_ties(orbital):
                 if isinstance(want, bool):
                     assert bool(getattr(out, name)[i]) == want, f"world {i}, {n} steps: {name}"
                 else:  # short, non-chaotic runs: every metric agrees
-                    assert getattr(out, name)[i] == pytest.approx(want, rel=1e-9, abs=1e-9), f"world {i}: {name}"
+                    assert getattr(out, name)[i] == pytest.approx(want, rel=1e-9, abs=1e-9, nan_ok=True), \
+                        f"world {i}: {name}"
     assert np.isposinf(out.min_clearance[2]) and out.reached[1] and out.steps[1] == 0
 
 

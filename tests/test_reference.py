@@ -97,7 +97,7 @@ def test_free_running_agrees_with_reference(runs):
             differs |= getattr(jt, name) != getattr(ref_traj, name)
         if not differs.any():
             agreeing += 1
-            assert out.time_to_target[i] == pytest.approx(ref_out.time_to_target, abs=1e-9)
+            assert out.time_to_target[i] == pytest.approx(ref_out.time_to_target, abs=1e-9, nan_ok=True)
             assert out.path_length[i] == pytest.approx(ref_out.path_length, rel=1e-9)
             assert out.switches[i] == ref_out.switches
             continue

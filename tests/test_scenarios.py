@@ -11,6 +11,7 @@ import pytest
 
 import orbital_jax as oj
 from orbital_jax import scenarios
+from outputs import badly_formed
 
 P = oj.Params()
 N = oj.num_steps_for(P)  # 2000 periods: t_max = 200 s at dt = 0.1 s
@@ -78,10 +79,7 @@ def test_fig11_reaches_in_both_modes(outcomes):
 def test_every_scenario_output_is_finite(outcomes, label):
     for name in NAMES:
         out = outcomes[label][name]
-        leaves = jax.tree.leaves(out)
-        assert leaves, name
-        for leaf in leaves:
-            assert np.all(np.isfinite(np.asarray(leaf, dtype=np.float64))), (label, name, out)
+        assert not badly_formed(out), (label, name, badly_formed(out))
         assert out.steps > 0
         # a run that did not reach the target used all its periods
         assert out.reached or out.steps == N

@@ -165,27 +165,60 @@ def test_failures_round_trip_through_worlds_file(tmp_path):
     first = {(r["world"], r["mode"]): r for r in report.read_csv(str(out / "runs.csv"))}
     status, replay = _run(tmp_path, "replay", "--worlds-file", str(out / "failures.json"))
     assert status == 0
-    for j, row in enumerate(report.read_csv(str(replay / "runs.csv"))):
-        world = failed["worlds"][int(row["world"])]["meta"]["world"]
-        old = first[(str(world), row["mode"])]
+    rows = report.read_csv(str(replay / "runs.csv"))
+    # the replay keeps the original world ids (not 0, 1, ...), and each world gives its original results
+    assert [r["world"] for r in rows if r["mode"] == "orbital"] == [str(w["id"]) for w in failed["worlds"]]
+    assert {r["world"] for r in rows} != {str(i) for i in range(len(failed["worlds"]))}
+    for row in rows:
+        old = first[(row["world"], row["mode"])]
         for name in report.OUTCOME_COLUMNS + ("time_to_target", "switches", "steps"):
-            assert row[name] == old[name], (world, row["mode"], name)
+            assert row[name] == old[name], (row["world"], row["mode"], name)
 
 
-def test_compare_reports_changes_with_exit_status_1(tmp_path, capsys):
+def _write_rows(path, rows):
+    header = list(rows[0])
+    path.write_text(report.csv_text([header] + [[r[h] for h in header] for r in rows]))
+    return str(path)
+
+
+def test_compare_summarises_changes_with_exit_status_1(tmp_path, capsys):
     status, out = _run(tmp_path, "base", "--worlds", "8")
     rows = report.read_csv(str(out / "runs.csv"))
-    rows[3]["reached"] = "0" if rows[3]["reached"] == "1" else "1"
-    header = list(rows[0])
-    baseline = tmp_path / "baseline.csv"
-    baseline.write_text(report.csv_text([header] + [[r[h] for h in header] for r in rows]))
+    flipped = rows[3]
+    flipped["reached"] = "0" if flipped["reached"] == "1" else "1"
+    moved = next(r for r in rows if r["time_to_target"] and r is not flipped)
+    moved["time_to_target"] = f"{float(moved['time_to_target']) + 2:.6g}"
+    baseline = _write_rows(tmp_path / "baseline.csv", rows)
     capsys.readouterr()
-    status, _ = _run(tmp_path, "again", "--worlds", "8", "--compare", str(baseline))
+    assert _run(tmp_path, "again", "--worlds", "8", "--compare", baseline)[0] == 1
     text = capsys.readouterr().out
-    assert status == 1
-    assert f"world={rows[3]['world']}, mode={rows[3]['mode']}: reached" in text
-    status, _ = _run(tmp_path, "same", "--worlds", "8", "--compare", str(out / "runs.csv"))
-    assert status == 0
+    assert f"2 of {len(rows)} rows differ: " in text and "reached 1" in text and "time_to_target 1" in text
+    assert f"largest change: time_to_target at world={moved['world']}, mode={moved['mode']}: " in text
+    assert "(-2 s)" in text
+    assert _run(tmp_path, "tolerant", "--worlds", "8", "--compare", baseline, "--tolerance", "3")[0] == 1
+    assert "1 of" in capsys.readouterr().out  # the flipped outcome still counts
+    assert _run(tmp_path, "same", "--worlds", "8", "--compare", str(out / "runs.csv"))[0] == 0
+    assert f"no difference in {len(rows)} rows" in capsys.readouterr().out
+
+
+def test_compare_summary_counts_columns_and_finds_the_largest_change():
+    row = lambda world, reached, time: {"world": str(world), "mode": "orbital", "reached": reached,  # noqa: E731
+                                        "collided": "0", "timed_out": "0", "success": reached,
+                                        "time_to_target": time}
+    baseline = [row(0, "1", "10"), row(1, "1", "20"), row(2, "1", "30"), row(3, "0", "")]
+    new = [row(0, "1", "10.2"), row(1, "1", "23"), row(2, "1", "25"), row(3, "1", "40")]
+    diffs = report.differences(new, baseline)
+    assert report.compare_summary(diffs, 4).splitlines() == [
+        "3 of 4 rows differ: time_to_target 2, reached 1, success 1",
+        "largest change: time_to_target at world=2, mode=orbital: 30 -> 25 (-5 s)"]
+    assert report.compare_summary(report.differences(new, baseline, time_tol=5), 4).splitlines() == [
+        "1 of 4 rows differ: reached 1, success 1", "largest change: reached at world=3, mode=orbital: 0 -> 1"]
+    assert report.compare(new[1:], baseline) == ["world=1, mode=orbital: time_to_target 20 -> 23",
+                                                 "world=2, mode=orbital: time_to_target 30 -> 25",
+                                                 "world=3, mode=orbital: reached 0 -> 1",
+                                                 "world=3, mode=orbital: success 0 -> 1",
+                                                 "world=0, mode=orbital: missing from this run"]
+    assert report.compare_summary([], 4) == "no difference in 4 rows"
 
 
 def _world_file(tmp_path, world=None, params=None, raw=None):
@@ -238,6 +271,7 @@ def test_bad_world_file_is_rejected_with_one_line(tmp_path, capsys, case):
     (["--worlds", "ten"], "invalid int value"),
     (["--worlds-file", "/nonexistent.json"], "cannot read"),
     (["--compare", "/nonexistent.csv"], "no such file"),
+    (["--tolerance", "-1"], "--tolerance -1.0: must be at least 0"),
     (["--slots", "0"], "--slots and --min-slots must be at least 1"),
     (["--param", "t_max=1e6"], "w_max · t_max = 2e+06 rad must be <= 1e5"),
     (["--processes", "999"], "--processes 999: this machine has"),

@@ -1,0 +1,27 @@
+"""What every test that checks outputs for NaN shares: an `Outcome`'s event times are NaN exactly where
+the event did not happen, and every other output is finite."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from orbital_jax.types import OUTCOME_NAMES, Outcome
+
+EVENT_TIMES = {"time_to_target": "reached", "collision_time": "collided"}
+
+
+def badly_formed(out: Outcome, infinite_clearance: bool = False) -> list[str]:
+    """The Outcome fields that break that rule (+inf allowed for `min_clearance` of a world with no
+    obstacle when `infinite_clearance`)."""
+    bad = []
+    for name in OUTCOME_NAMES:
+        value = np.asarray(getattr(out, name), dtype=np.float64)
+        if name in EVENT_TIMES:
+            happened = np.asarray(getattr(out, EVENT_TIMES[name]), dtype=bool)
+            ok = np.array_equal(np.isfinite(value), happened) and np.all(np.isnan(value[~happened]))
+        else:
+            ok = np.all(np.isfinite(value) | (infinite_clearance & (name == "min_clearance") & np.isposinf(value)))
+        if not ok:
+            bad.append(name)
+    return bad
+

@@ -1,0 +1,170 @@
+"""orbital-survey never silently wrong: a sweep point equals a run with that value as its base parameter,
+conflicting or bad input is one line and exit status 2 before any work, world ids survive a replay,
+worlds whose ends lie inside a circle of influence are warned about, stale outputs are removed, and an
+interrupt is one line."""
+
+from __future__ import annotations
+
+import json
+import os
+
+import pytest
+
+from experiments import survey as cli
+from orbital_jax import report
+from orbital_jax.plotting import SURVEY_FILES
+
+WORLDS = ["--worlds", "6", "--chunk", "6", "--modes", "orbital", "--no-progress"]
+EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_worlds.json")
+
+
+def _survey(out, *flags):
+    status = cli.main(["--out", str(out), *WORLDS, *flags])
+    assert status == 0
+    return report.read_csv(str(out / "runs.csv"))
+
+
+# (worlds, field, sweep values, the value checked against a --param run). dt and t_max set the static
+# horizon; robot_radius, margin and target_radius are read when the worlds are built (a world file reads the
+# default target radius); k stands for the fields that are only read while a world runs.
+SWEEPS = [("family", "dt", "0.05,0.1", "0.05"), ("family", "t_max", "100,400", "400"),
+          ("family", "robot_radius", "0.8,1.0", "1.0"), ("family", "margin", "0.5,0.7", "0.7"),
+          ("family", "target_radius", "0.2,0.35", "0.35"), ("family", "k", "0.1,0.2", "0.2"),
+          ("file", "target_radius", "0.2,0.35", "0.35"), ("file", "t_max", "100,400", "400")]
+
+
+@pytest.mark.parametrize("source, key, values, value", SWEEPS, ids=[f"{s[0]}-{s[1]}" for s in SWEEPS])
+def test_a_sweep_point_equals_a_run_with_that_value_as_param(tmp_path, source, key, values, value):
+    flags = WORLDS if source == "family" else ["--worlds-file", EXAMPLE, *WORLDS[2:]]
+    swept = cli.main(["--out", str(tmp_path / "sweep"), *flags, "--sweep", f"{key}={values}"])
+    alone = cli.main(["--out", str(tmp_path / "param"), *flags, "--param", f"{key}={value}"])
+    assert swept == alone == 0
+    point = [{k: v for k, v in r.items() if k != key} for r in report.read_csv(str(tmp_path / "sweep" / "runs.csv"))
+             if float(r[key]) == float(value)]
+    assert point == report.read_csv(str(tmp_path / "param" / "runs.csv"))
+    summary = json.loads((tmp_path / "sweep" / "summary.json").read_text())
+    assert summary["configs"][f"orbital {key}={float(value):g}"]["params"][key] == float(value)
+
+
+def test_each_configuration_runs_to_its_own_horizon(tmp_path):
+    rows = _survey(tmp_path / "out", "--sweep", "t_max=100,400", "--sweep", "dt=0.05,0.1")
+    for row in rows:
+        n_max = round(float(row["t_max"]) / float(row["dt"]))
+        assert int(row["steps"]) <= n_max
+        if row["timed_out"] == "1":
+            assert int(row["steps"]) == n_max, row
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["--worlds-file", EXAMPLE, "--worlds", "5"], "leave out --worlds"),
+    (["--worlds-file", EXAMPLE, "--family", "dense"], "leave out --family"),
+    (["--worlds-file", EXAMPLE, "--obstacles", "3"], "leave out --obstacles"),
+    (["--sweep", "orbital=0,1"], "the mode 'orbital' sets it"),
+    (["--param", "orbital=false"], "the mode 'orbital' sets it"),
+    (["--param", "k=1", "--param", "k=2"], "--param k is given twice"),
+    (["--sweep", "k=1,2", "--sweep", "k=3"], "--sweep k is given twice"),
+    (["--sweep", "k=1,1"], "needs distinct values"),
+    (["--modes", "orbital,orbital"], "given twice"),
+    (["--sweep", "t_max=0.05,100"], "orbital t_max=0.05: dt = 0.1 must be <= t_max"),
+    (["--sweep", "target_radius=0.05,0.2"], "l1 = 0.1 must be <= target_radius = 0.05"),
+    (["--sweep", "w_max=2,1000"], "w_max · t_max"),
+    (["--worlds-file", EXAMPLE, "--sweep", "robot_radius=0.8,2.5"], "the start"),
+])
+def test_conflicting_or_bad_input_is_one_line_before_any_work(tmp_path, capsys, argv, expect):
+    out = tmp_path / "out"
+    status = cli.main(["--out", str(out), "--no-progress", *argv])
+    err = capsys.readouterr().err.strip()
+    assert status == 2
+    assert len(err.splitlines()) == 1 and expect in err, err
+    assert not out.exists()
+
+
+def _rejected_out(capsys, out, expect):
+    status = cli.main(["--out", str(out), *WORLDS])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1 and expect in err, err
+
+
+def test_an_out_that_is_a_file_is_rejected_before_any_work(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(cli, "_run_share", lambda *a: pytest.fail("the survey ran"))
+    path = tmp_path / "file"
+    path.write_text("keep")
+    _rejected_out(capsys, path, "exists and is not a folder")
+    _rejected_out(capsys, path / "below", "is not a folder")
+    assert path.read_text() == "keep"
+
+
+def test_an_unwritable_out_is_rejected_before_any_work(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(cli, "_run_share", lambda *a: pytest.fail("the survey ran"))
+    if os.geteuid() == 0:  # root writes into read-only folders: use a filesystem that takes no files
+        out = "/proc/orbital-survey-out"
+    else:
+        folder = tmp_path / "read-only"
+        folder.mkdir()
+        folder.chmod(0o555)
+        out = folder / "out"
+    _rejected_out(capsys, out, "cannot write into")
+    assert not os.path.exists(out)
+
+
+def test_interrupt_is_one_line_and_keeps_the_earlier_outputs(tmp_path, capsys, monkeypatch):
+    out = tmp_path / "out"
+    _survey(out)
+    before = {name: (out / name).read_bytes() for name in cli.OUTPUTS}
+
+    def interrupted(*args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "_run_share", interrupted)
+    capsys.readouterr()
+    status = cli.main(["--out", str(out), *WORLDS, "--seed", "3"])
+    err = capsys.readouterr().err.strip()
+    assert status == 130 and len(err.splitlines()) == 1 and "interrupted" in err
+    assert {name: (out / name).read_bytes() for name in cli.OUTPUTS} == before
+
+
+def test_stale_plots_of_an_earlier_run_are_removed(tmp_path):
+    out = tmp_path / "out"
+    out.mkdir()
+    for name in SURVEY_FILES:
+        (out / name).write_bytes(b"old plot")
+    (out / "notes.txt").write_text("mine")
+    _survey(out)
+    assert sorted(os.listdir(out)) == sorted(cli.OUTPUTS + ("notes.txt",))
+
+
+def test_ends_inside_a_circle_of_influence_are_warned_about_by_world_id(tmp_path, capsys):
+    good = {"id": 40, "start": [11, 11], "target": [25, 25], "obstacles": [[18, 18, 0.8]]}
+    # target 1.6 m from an obstacle of 0.5 m: clear of it (1.6 > 0.8 + 0.5) but inside R_I = 0.8 + 0.5 + 0.5
+    held = {"id": 41, "start": [11, 11], "target": [19.6, 18], "obstacles": [[18, 18, 0.5]]}
+    path = tmp_path / "w.json"
+    path.write_text(json.dumps({"params": {"t_max": 20}, "worlds": [good, held]}))
+    status = cli.main(["--out", str(tmp_path / "out"), "--worlds-file", str(path), "--modes", "orbital",
+                       "--no-progress"])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert status == 0
+    assert len(err) == 1 and "warning: world 41: the target is inside obstacle 0's circle of influence" in err[0]
+
+
+def test_world_ids_of_a_world_file_name_the_rows(tmp_path):
+    raw = json.loads(open(EXAMPLE).read())
+    rows = _survey_file(tmp_path, EXAMPLE)
+    assert [r["world"] for r in rows] == [str(w.get("id", i)) for i, w in enumerate(raw["worlds"])]
+
+
+def _survey_file(tmp_path, path):
+    assert cli.main(["--out", str(tmp_path / "out"), "--worlds-file", path, "--modes", "orbital",
+                     "--no-progress"]) == 0
+    return report.read_csv(str(tmp_path / "out" / "runs.csv"))
+
+
+@pytest.mark.parametrize("ids, expect", [([3, 3], "id 3 is also the id of world 0"),
+                                         ([1, -2], "field 'id' must be a non-negative integer"),
+                                         ([1, "a"], "field 'id' must be a non-negative integer")])
+def test_bad_world_ids_are_rejected(tmp_path, capsys, ids, expect):
+    worlds = [{"id": i, "start": [11, 11], "target": [25, 25], "obstacles": []} for i in ids]
+    path = tmp_path / "w.json"
+    path.write_text(json.dumps({"worlds": worlds}))
+    status = cli.main(["--out", str(tmp_path / "out"), "--worlds-file", str(path), "--no-progress"])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and expect in err and len(err.splitlines()) == 1
