@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import itertools
 import json
 import os
 import platform
@@ -24,6 +25,8 @@ from experiments._cli import Parser, UsageError, check_out_dir
 
 # Random-world flags: None when not given, so that a world file given with them is an error, not ignored.
 RANDOM_WORLD_DEFAULTS = {"worlds": 1000, "family": "paper", "obstacles": 25}
+# Family parameters (worlds.FAMILY_PARAMS) and the robot's radius, which a family point sets for its runs.
+FAMILY_KEYS = ("obstacles", "r_min", "r_max", "max_overlap", "robot_radius")
 OUTPUTS = ("runs.csv", "summary.json", "failures.json")
 
 
@@ -40,6 +43,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--worlds", type=int, help="number of random worlds (default 1000)")
     p.add_argument("--obstacles", type=int, help="obstacles per world (default 25)")
     p.add_argument("--family", help=f"random world family: {', '.join(FAMILIES)} (default paper)")
+    p.add_argument("--family-param", action="append", default=[], metavar="KEY=VALUE",
+                   help=f"set a family parameter: {', '.join(FAMILY_KEYS)} (docs/reference.md)")
+    p.add_argument("--family-sweep", action="append", default=[], metavar="KEY=V1,V2,...",
+                   help="sweep a family parameter (inf allowed); every point draws its own worlds, all points "
+                        "run in one batch; several --family-sweep flags make a grid")
     p.add_argument("--seed", type=int, default=0,
                    help="world i is drawn from fold_in(key(seed), i); also seeds the bootstrap (default 0)")
     p.add_argument("--modes", default="orbital,reactive",
@@ -67,6 +75,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--compare counts a time to target as changed when it moved by more than "
                         "max(SECONDS, 1 %% of the baseline's) (default 0.5)")
     p.add_argument("--plots", action="store_true", help="also write the survey plots into --out")
+    p.add_argument("--no-oracle", dest="oracle", action="store_false",
+                   help="skip the shortest collision-free path of each world (runs.csv's passable and "
+                        "shortest_path, SPL and success on passable worlds)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--coordinator", metavar="HOST:PORT", help="multi-process run: address of process 0")
     p.add_argument("--num-processes", type=int, default=1, help="multi-process run: number of processes")
@@ -107,6 +118,7 @@ class Plan:
     world_ids: np.ndarray  # the id of each world, in runs.csv and failures.json
     world_chunk: Callable  # (global world indices, group index) -> World batch built for that group
     num_steps: int  # static horizon: every configuration runs to its own t_max at its own dt
+    families: list  # the worlds.Family of each group (None for a world file)
 
     @property
     def num_worlds(self) -> int:
@@ -134,8 +146,11 @@ def _configure(args) -> Plan:
     from orbital_jax.worldfile import build, check_params, parse, read, world_ids
 
     given = [f"--{k}" for k in RANDOM_WORLD_DEFAULTS if getattr(args, k) is not None]
+    given += [flag for flag in ("--family-param", "--family-sweep") if getattr(args, flag[2:].replace("-", "_"))]
     if args.worlds_file and given:
         raise UsageError(f"--worlds-file gives the worlds: leave out {' and '.join(given)}")
+    if args.obstacles is not None and any(_key_value(t, "--family-param")[0] == "obstacles" for t in args.family_param):
+        raise UsageError("--obstacles and --family-param obstacles: give one")
     for key, default in RANDOM_WORLD_DEFAULTS.items():
         setattr(args, key, default if getattr(args, key) is None else getattr(args, key))
     if args.worlds < 1:
@@ -171,13 +186,20 @@ def _configure(args) -> Plan:
                         where="--param")
     sweep = {key: [_param_value(key, v, "--sweep") for v in values.split(",")]
              for key, values in _assignments(args.sweep, "--sweep").items()}
-    configs = make_configs(base, modes, sweep)
+    points = _family_points(args, set(overrides) | set(sweep))
+    configs, groups, families = [], [], []
+    for point, robot in points:  # every family point: its modes × sweep grid, on its own worlds
+        first = len(configs)
+        configs += [dataclasses.replace(c, sweep=tuple(point.items()) + c.sweep)
+                    for c in make_configs(base if robot is None else base.replace(robot_radius=robot), modes, sweep)]
+        for group in world_groups(configs[first:]):
+            groups.append([first + c for c in group])
+            families.append(None if args.worlds_file else _make_family(args, point))
     names = [c.name for c in configs]
     if len(set(names)) < len(names):
         raise UsageError("--sweep values that print alike: give them with fewer digits")
     for config in configs:
         check_params(config.params, where=config.name)
-    groups = world_groups(configs)
     if args.worlds_file:  # each group's worlds built (and checked) with its own params, before any work
         batches = [stack_worlds(build(raw_worlds, configs[g[0]].params)) for g in groups]
 
@@ -185,11 +207,80 @@ def _configure(args) -> Plan:
             return slicer(batches[g])(indices)
     else:
         ids = np.arange(args.worlds)
+        slots = max(f.slots for f in families)  # one shape for every point: one compiled program
 
         def world_chunk(indices, g):
-            return worlds.generate(args.seed, indices, args.family, args.obstacles, configs[groups[g][0]].params)
+            batch = worlds.generate(args.seed, indices, families[g], params=configs[groups[g][0]].params)
+            return _pad_slots(batch, slots)
 
-    return Plan(base, configs, groups, ids, world_chunk, horizon(configs))
+    return Plan(base, configs, groups, ids, world_chunk, horizon(configs), families)
+
+
+def _family_values(text: str, flag: str, key: str) -> list[float]:
+    values = []
+    for v in text.split(","):
+        try:
+            values.append(float(v))
+        except ValueError:
+            raise UsageError(f"{flag} {key}={v}: not a number") from None
+    return values
+
+
+def _family_points(args, param_keys: set) -> list[tuple[dict, float | None]]:
+    """The family points: the grid of --family-sweep values (one point without it), each as its swept
+    values and the robot radius it sets (None: the params'). --family-param values hold at every point."""
+    fixed = _assignments(args.family_param, "--family-param")
+    swept = _assignments(args.family_sweep, "--family-sweep")
+    for key in list(fixed) + list(swept):
+        if key not in FAMILY_KEYS:
+            raise UsageError(f"unknown family parameter {key!r}; known: {', '.join(FAMILY_KEYS)}")
+    both = set(fixed) & set(swept)
+    if both:
+        raise UsageError(f"--family-param and --family-sweep both set {sorted(both)[0]}")
+    if "robot_radius" in (set(fixed) | set(swept)) and "robot_radius" in param_keys:
+        raise UsageError("robot_radius is set by the family and by --param or --sweep: give it once")
+    args.family_fixed = {k: _family_values(v, "--family-param", k)[0] for k, v in fixed.items()}
+    grid = {k: _family_values(v, "--family-sweep", k) for k, v in swept.items()}
+    for key, values in grid.items():
+        if len(set(values)) < len(values):
+            raise UsageError(f"--family-sweep {key}: needs distinct values")
+    points = [dict(zip(grid, values)) for values in itertools.product(*grid.values())]
+    out = []
+    for point in points:
+        every = {**args.family_fixed, **point}
+        _check_family_point(args, every)
+        out.append((point, every.get("robot_radius")))
+    return out
+
+
+def _make_family(args, point: dict):
+    """The worlds.Family of a family point (its robot radius goes to Params instead)."""
+    from orbital_jax import worlds
+
+    every = {"obstacles": args.obstacles, **args.family_fixed, **point}
+    return worlds.make_family(args.family, **{k: v for k, v in every.items() if k != "robot_radius"})
+
+
+def _check_family_point(args, values: dict) -> None:
+    """A family point's values, checked (one error line) before any work."""
+    if "robot_radius" in values and not values["robot_radius"] >= 0:
+        raise UsageError(f"family parameter robot_radius must be >= 0, got {values['robot_radius']}")
+    try:
+        _make_family(args, values)
+    except ValueError as error:
+        raise UsageError(f"family {args.family}: {error}") from None
+
+
+def _pad_slots(batch, slots: int):
+    """A World batch with its obstacle slots padded (invalid) to `slots`."""
+    import jax
+
+    extra = slots - batch.obstacles.shape[1]
+    if extra == 0:
+        return batch
+    return dataclasses.replace(jax.tree.map(np.asarray, batch),
+                               obstacles=np.pad(np.asarray(batch.obstacles), ((0, 0), (0, extra), (0, 0))),
+                               valid=np.pad(np.asarray(batch.valid), ((0, 0), (0, extra))))
 
 
 def _warn_about_ends(plan: Plan, args) -> None:
@@ -226,14 +317,20 @@ def _summary(plan: Plan, results, fig11_gain, args, wall) -> dict:
     for c, config in enumerate(configs):
         summary["configs"][config.name] = {"mode": config.mode, "sweep": dict(config.sweep),
                                            "params": params_to_json(config.params), **summarise(results, c)}
+    for group, family in zip(plan.groups, plan.families):
+        for c in group:
+            summary["configs"][configs[c].name]["family"] = family and dataclasses.asdict(family)
     by_point = {}
     for c, config in enumerate(configs):
         by_point.setdefault(config.sweep, {})[config.mode] = c
-    for point, modes in by_point.items():
-        if "orbital" in modes and "reactive" in modes:
-            o, r = modes["orbital"], modes["reactive"]
+    for point, modes in by_point.items():  # orbital<variant> against reactive<variant>, at every point
+        for mode, o in modes.items():
+            variant = mode[len("orbital"):]
+            r = modes.get("reactive" + variant)
+            if not mode.startswith("orbital") or r is None:
+                continue
             both = results["reached"][o] & results["reached"][r]
-            label = "".join(f"{k}={v:.10g} " for k, v in point).strip() or "all worlds"
+            label = " ".join([variant.strip("-")] * bool(variant) + [f"{k}={v:.10g}" for k, v in point]) or "all worlds"
             summary["paired"][label] = paired_gain(results["time_to_target"][o],
                                                    results["time_to_target"][r], both, seed=args.seed)
     summary.update(
@@ -243,6 +340,8 @@ def _summary(plan: Plan, results, fig11_gain, args, wall) -> dict:
             "worlds_file": args.worlds_file,
             "worlds": plan.num_worlds,
             "obstacles": None if args.worlds_file else args.obstacles,
+            "family_params": None if args.worlds_file else args.family_fixed,
+            "family_sweep": None if args.worlds_file else _assignments(args.family_sweep, "--family-sweep"),
             "seed": args.seed,
             "dtype": "float64" if args.x64 else "float32",
             "chunk": args.chunk,
@@ -353,10 +452,29 @@ def _run_groups(plan: Plan, indices: np.ndarray, args, dtype, progress: bool, lo
         part = run(lambda idx, g=g: plan.world_chunk(indices[idx], g), len(indices),
                    [plan.configs[c] for c in members], plan.num_steps, chunk=args.chunk, dtype=dtype,
                    progress=progress, slots=args.slots, min_slots=args.min_slots, devices=args.devices, stats=load)
+        if args.oracle:
+            part |= _oracle(plan, indices, g, args.chunk, progress, len(members))
         for name, rows in part.items():
             column = table.setdefault(name, np.zeros((len(plan.configs), len(indices)), rows.dtype))
             column[members] = rows
     return table
+
+
+def _oracle(plan: Plan, indices: np.ndarray, g: int, chunk: int, progress: bool, rows: int) -> dict:
+    """Whether each world of group g has a collision-free path for its robot, and its length (orbital_jax.
+    oracle, exact), as `rows` equal rows (one per configuration of the group)."""
+    from tqdm.auto import tqdm
+
+    from orbital_jax.oracle import shortest_paths
+
+    robot = float(plan.group_params(g).robot_radius)
+    passable, length = [], []
+    for first in tqdm(range(0, len(indices), chunk), desc="shortest paths", disable=not progress):
+        ok, ell = shortest_paths(plan.world_chunk(indices[first:first + chunk], g), robot)
+        passable.append(ok)
+        length.append(ell)
+    return {"passable": np.tile(np.concatenate(passable), (rows, 1)),
+            "shortest_path": np.tile(np.concatenate(length), (rows, 1))}
 
 
 def _run_share(plan: Plan, args, dtype):
@@ -472,8 +590,8 @@ def _params_line(plan: Plan) -> str:
     mode_set = {k for c in plan.configs for k in MODES[c.mode]}
     swept = [k for k, _ in plan.configs[0].sweep]
     default = params_to_json(Params())
-    cells = [f"{k}={v:g}{'*' if v != default[k] else ''}" for k, v in params_to_json(plan.base).items()
-             if k not in mode_set and k not in swept]
+    cells = [f"{k}={str(v).lower() if isinstance(v, bool) else f'{v:g}'}{'*' if v != default[k] else ''}"
+             for k, v in params_to_json(plan.base).items() if k not in mode_set and k not in swept]
     return ("params (* not the default): " + " ".join(cells)
             + (f"; swept: {', '.join(swept)}" if swept else ""))
 

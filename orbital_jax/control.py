@@ -3,7 +3,7 @@
 - attraction to the target: position control of the point P_t = (l1, 0), eqs. 2–4;
 - obstacle avoidance: orientation control along a limit cycle, eqs. 5–11, with θ̇_d exact (forward-mode
   derivative of the limit-cycle field along the robot's motion, not an ODE);
-- saturation of (v, w) that keeps their ratio (docs/method.md, step 9).
+- saturation of (v, w) that keeps their ratio, or clips each (docs/method.md, step 9).
 """
 
 from __future__ import annotations
@@ -66,10 +66,12 @@ def attraction_law(p, heading, target, params):
     return v, w, 0.5 * (e[0] * e[0] + e[1] * e[1])
 
 
-def saturate(v, w, params):
-    """Scale (v, w) by one factor so that |v| <= v_max and |w| <= w_max, keeping the direction of (v, w):
-    both are divided by how far the larger of |v|/v_max and |w|/w_max exceeds 1 (a zero speed imposes no
-    limit, whatever its bound; a nonzero speed with a zero bound stops the robot)."""
+def saturate(v, w, v_max, w_max, keep_ratio=True):
+    """Step 9: limit |v| <= v_max and |w| <= w_max. With `keep_ratio` (the default) both are scaled by one
+    factor, keeping the direction of (v, w): divided by how far the larger of |v|/v_max and |w|/w_max
+    exceeds 1. Without it each is clipped to its own bound, divided by its own excess (the constant-speed
+    avoidance, `Params.avoidance_constant_speed`). A zero speed imposes no limit, whatever its bound; a
+    nonzero speed with a zero bound is stopped; an infinite bound imposes none."""
 
     # |speed| / bound, 0 for a zero speed and inf for a nonzero speed with a zero bound. The division comes
     # last: XLA keeps a division's result in memory for its readers, where a select after it would make
@@ -77,5 +79,6 @@ def saturate(v, w, params):
     def ratio(speed, bound):
         return jnp.abs(speed) / jnp.where(speed == 0, 1.0, bound)
 
-    excess = jnp.maximum(1.0, jnp.maximum(ratio(v, params.v_max), ratio(w, params.w_max)))
-    return v / excess, w / excess
+    v_excess, w_excess = jnp.maximum(1.0, ratio(v, v_max)), jnp.maximum(1.0, ratio(w, w_max))
+    excess = jnp.maximum(v_excess, w_excess)
+    return v / jnp.where(keep_ratio, excess, v_excess), w / jnp.where(keep_ratio, excess, w_excess)

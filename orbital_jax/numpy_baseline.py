@@ -24,7 +24,7 @@ What a NumPy user would also do, and this module does (none of it changes a resu
 - compute D_PRO (used only to break exact Rule 1 ties) and the tie-breaking keys only for the worlds, if any,
   whose smallest nearness is an exact tie (a subset operation, not a loop);
 - branch in Python on the configuration (one scalar `Params` for the whole batch: orbital or reactive
-  activation, rule switches), never on a world;
+  activation, rule switches, the readings of Rule 2 and of the saturation), never on a world;
 - optionally (`compact=True`) drop finished worlds from the working arrays instead of computing them and
   freezing them with `np.where`, so that the work per period follows the number of live worlds.
 
@@ -212,13 +212,20 @@ def _period(s: dict, c: dict, p: Params) -> dict:
     x_o = ca * xs + sa * ys
     y_o = -sa * xs + ca * ys
 
-    # Step 5: direction (Rule 2).
+    # Step 5: direction (Rule 2; with rule2_overlap kept across a change of obstacle only if the circles of
+    # influence overlap, fig. 7).
     fresh = np.where(y_o >= 0, 1.0, -1.0).astype(x.dtype)
-    direction = np.where(s["avoiding"], s["direction"], fresh) if p.rule2 else fresh
+    same = s["avoiding"] & (s["obstacle"] == k)
+    r_infl_k = p.robot_radius + c["ro"][k, cols] + p.margin
+    keep = s["avoiding"]
+    if p.rule2_overlap:
+        prev = np.maximum(s["obstacle"], 0)  # −1 (none) reads slot 0: only used while avoiding
+        between = _norm(ckx - c["cx"][prev, cols], cky - c["cy"][prev, cols])
+        keep = keep & (same | (between < r_infl_k + c["r_infl"][prev, cols]))
+    direction = np.where(keep, s["direction"], fresh) if p.rule2 else fresh
 
     # Step 6: radius (Rule 3, Algorithm 2 lines 1-7).
-    rc_attract = (p.robot_radius + c["ro"][k, cols] + p.margin) - (p.xi if p.rule3 else 0.0)
-    same = s["avoiding"] & (s["obstacle"] == k)
+    rc_attract = r_infl_k - (p.xi if p.rule3 else 0.0)
     rc = np.where((x_o > 0) & same, s["rc"] + p.rc_growth * p.dt, rc_attract)
 
     # Step 7: limit cycle (eqs. 5-6), θ_d (eq. 7) and the analytic θ̇_d, heading law (eqs. 8-9).
@@ -247,11 +254,18 @@ def _period(s: dict, c: dict, p: Params) -> dict:
     # Step 9: selection and saturation (a zero speed imposes no limit).
     v = np.where(avoid, np.asarray(p.speed, x.dtype), v_at)
     w = np.where(avoid, w_av, w_at)
-    # Divided by the excess, as the JAX code does (docs/method.md step 9).
+    # Divided by the excess, as the JAX code does (docs/method.md step 9). A free attraction has no v bound;
+    # a constant-speed avoidance divides v and w each by its own excess (clips them).
     v_max, w_max = x.dtype.type(p.v_max), x.dtype.type(p.w_max)
-    excess = np.maximum(1.0, np.maximum(np.where(v == 0, 0.0, _safe_div(np.abs(v), v_max, np.inf)),
-                                        np.where(w == 0, 0.0, _safe_div(np.abs(w), w_max, np.inf))))
-    v, w = v / excess, w / excess
+    if not p.attraction_saturated:
+        v_max = np.where(avoid, v_max, x.dtype.type(np.inf))
+    v_excess = np.maximum(1.0, np.where(v == 0, 0.0, _safe_div(np.abs(v), v_max, np.inf)))
+    w_excess = np.maximum(1.0, np.where(w == 0, 0.0, _safe_div(np.abs(w), w_max, np.inf)))
+    excess = np.maximum(v_excess, w_excess)
+    if p.avoidance_constant_speed:
+        v, w = v / np.where(avoid, v_excess, excess), w / np.where(avoid, w_excess, excess)
+    else:
+        v, w = v / excess, w / excess
 
     # Step 10: unicycle, explicit Euler.
     x_new = x + v * cos_th * p.dt

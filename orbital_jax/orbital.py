@@ -21,11 +21,26 @@ def obstacle_frame(p, centre, target):
     return ca * rel[0] + sa * rel[1], -sa * rel[0] + ca * rel[1]
 
 
-def limit_cycle_direction(y_o, was_avoiding, previous_direction, rule2):
-    """Algorithm 2 lines 8–13: keep the previous direction while avoidance stays active (Rule 2, even if
-    the avoided obstacle changes); otherwise clockwise when y_O ≥ 0, counter-clockwise when y_O < 0."""
+def influences_overlap(centre, r_infl, previous_centre, previous_r_infl):
+    """Fig. 7's conflicting situation: the circles of influence of two obstacles overlap,
+    |c_k − c_prev| < R_I,k + R_I,prev."""
+    gap = centre - previous_centre
+    return safe_hypot(gap[0], gap[1]) < r_infl + previous_r_infl
+
+
+def direction_carries_over(same_obstacle, overlap, rule2_overlap):
+    """Whether Rule 2's memory survives this period's choice of obstacle: always (Algorithm 2 lines 8–13
+    read literally, the default), or with `rule2_overlap` only for the same obstacle or one whose circle of
+    influence overlaps the previous one's (`influences_overlap`, the paper's rationale for Rule 2, fig. 7)."""
+    return jnp.where(rule2_overlap, same_obstacle | overlap, True)
+
+
+def limit_cycle_direction(y_o, was_avoiding, previous_direction, rule2, carried=True):
+    """Algorithm 2 lines 8–13: keep the previous direction while avoidance stays active (Rule 2) and the
+    cycle carries over to the new obstacle (`direction_carries_over`: always by default, even if the
+    avoided obstacle changes); otherwise clockwise when y_O ≥ 0, counter-clockwise when y_O < 0."""
     fresh = jnp.where(y_o >= 0, CLOCKWISE, COUNTER_CLOCKWISE)
-    return jnp.where(rule2 & was_avoiding, previous_direction, fresh)
+    return jnp.where(rule2 & was_avoiding & carried, previous_direction, fresh)
 
 
 def limit_cycle_radius(x_o, r_infl, same_obstacle, previous_rc, params):

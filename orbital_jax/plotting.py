@@ -30,7 +30,7 @@ from matplotlib.patches import Circle, FancyArrowPatch, Patch
 
 from . import control, orbital
 from .perception import influence_radius
-from .report import NUMBER_COLUMNS, OUTCOME_COLUMNS
+from .report import NUMBER_COLUMNS, ORACLE_COLUMNS, OUTCOME_COLUMNS
 from .simulate import rollout
 from .types import Outcome, Params, Trajectory, World, make_world, num_steps_for, stack_worlds
 
@@ -577,7 +577,7 @@ def parse_failures(text: str, source: str = "failures.json") -> tuple:
     return raw, params, worlds
 
 
-_FIXED_COLUMNS = {"world", "mode", *OUTCOME_COLUMNS, *NUMBER_COLUMNS}
+_FIXED_COLUMNS = {"world", "mode", *OUTCOME_COLUMNS, *NUMBER_COLUMNS, *ORACLE_COLUMNS}
 
 
 def _sweep_columns(rows: list[dict]) -> list[str]:

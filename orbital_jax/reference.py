@@ -90,7 +90,7 @@ def read_world(world: World) -> Scene:
 
 
 def read_params(params: Params) -> Params:
-    """Params with every leaf a Python float, the four switches Python bools."""
+    """Params with every leaf a Python float, the switches (FLAG_NAMES) Python bools."""
     return Params(**{n: (bool if n in FLAG_NAMES else float)(getattr(params, n)) for n in PARAM_NAMES})
 
 
@@ -141,9 +141,18 @@ def obstacle_frame(p, centre, target) -> tuple[float, float]:
     return x_o, y_o
 
 
-def limit_direction(y_o: float, state: State, params: Params) -> int:
-    """Step 5, Algorithm 2 lines 8-13 and Rule 2: keep the previous direction, else +1 (CW) iff y_O ≥ 0."""
-    if params.rule2 and state.avoiding:
+def influences_overlap(a, b, params: Params) -> bool:
+    """Step 5, fig. 7: the circles of influence of obstacles a and b, each (c_x, c_y, R_O), overlap:
+    |c_a − c_b| < R_I,a + R_I,b."""
+    r_a = params.robot_radius + a[2] + params.margin
+    r_b = params.robot_radius + b[2] + params.margin
+    return math.hypot(a[0] - b[0], a[1] - b[1]) < r_a + r_b
+
+
+def limit_direction(y_o: float, state: State, params: Params, carried: bool = True) -> int:
+    """Step 5, Algorithm 2 lines 8-13 and Rule 2: keep the previous direction while avoiding (and, with
+    rule2_overlap, `carried`: same obstacle or overlapping circles of influence), else +1 (CW) iff y_O ≥ 0."""
+    if params.rule2 and state.avoiding and (carried or not params.rule2_overlap):
         return state.direction
     return 1 if y_o >= 0.0 else -1
 
@@ -199,8 +208,11 @@ def attraction_law(p, theta: float, target, params: Params):
     return v, w, 0.5 * (ex * ex + ey * ey)
 
 
-def saturate(v: float, w: float, v_max: float, w_max: float) -> tuple[float, float]:
-    """Step 9 (docs/method.md): scale (v, w) by min(1, v_max/|v|, w_max/|w|); a zero speed imposes no limit."""
+def saturate(v: float, w: float, v_max: float, w_max: float, keep_ratio: bool = True) -> tuple[float, float]:
+    """Step 9 (docs/method.md): scale (v, w) by min(1, v_max/|v|, w_max/|w|), a zero speed imposing no
+    limit; without `keep_ratio` (constant-speed avoidance) clip v to ±v_max and w to ±w_max."""
+    if not keep_ratio:
+        return min(max(v, -v_max), v_max), min(max(w, -w_max), w_max)
     scale = 1.0
     if v != 0.0:
         scale = min(scale, v_max / abs(v))
@@ -249,13 +261,18 @@ def period(state: State, scene: Scene, params: Params) -> tuple[State, Record]:
         k = rule1(candidates, params)  # step 3
         centre = obstacles[k][:2]
         x_o, y_o = obstacle_frame(p, centre, target)  # step 4
-        direction = limit_direction(y_o, state, params)  # step 5
+        # Step 5: the previous cycle carries over to k if k is the same obstacle or their circles overlap.
+        previous = obstacles.get(state.obstacle)  # None when no obstacle was avoided (−1)
+        carried = state.obstacle == k or (previous is not None and influences_overlap(obstacles[k], previous, params))
+        direction = limit_direction(y_o, state, params, carried)
         rc = limit_radius(k, x_o, candidates[k], state, params)  # step 6
         v, w, theta_e = avoidance_law(p, theta, centre, rc, direction, params)  # step 7
         v2 = 0.5 * theta_e * theta_e
     else:
         k, direction, rc, v, w, v2 = -1, 0, 0.0, v_at, w_at, 0.0
-    v, w = saturate(v, w, params.v_max, params.w_max)  # step 9
+    # Step 9: no v bound on a free attraction; v and w clipped separately by a constant-speed avoidance.
+    v_max = params.v_max if avoid or params.attraction_saturated else math.inf
+    v, w = saturate(v, w, v_max, params.w_max, keep_ratio=not (avoid and params.avoidance_constant_speed))
     # Step 10: unicycle, explicit Euler.
     new_p = (x + v * math.cos(theta) * params.dt, y + v * math.sin(theta) * params.dt)
     t_new = state.t + 1

@@ -16,13 +16,17 @@ from .survey import Config
 OUTCOME_COLUMNS = ("reached", "collided", "timed_out", "success")
 NUMBER_COLUMNS = ("time_to_target", "collision_time", "path_length", "min_clearance", "switches",
                   "time_avoiding", "final_distance", "abs_w", "abs_dw", "penetration", "steps")
+# The passability oracle's columns (orbital_jax.oracle), written when a run computed them.
+ORACLE_COLUMNS = ("passable", "shortest_path")
 # Paper figures (§VI): every run reaches the target; orbital is 6 % faster on average, 8 % on fig. 11.
 PAPER = {"success_rate": 1.0, "mean_gain": 0.06, "fig11_gain": 0.08}
 
 
 def _cell(name: str, value) -> str:
-    if name in OUTCOME_COLUMNS:
+    if name in OUTCOME_COLUMNS or name == "passable":
         return str(int(value))
+    if name == "shortest_path" and not np.isfinite(value):
+        return ""  # no collision-free path
     if name in ("switches", "steps"):
         return str(int(value))
     if name in ("time_to_target", "collision_time") and np.isnan(value):
@@ -34,13 +38,13 @@ def runs_rows(configs: Sequence[Config], results: dict, world_ids: np.ndarray):
     """The header, then the rows of runs.csv: one row per world × configuration (a generator, so that a
     million-world table is written without holding its text in memory)."""
     sweep_keys = [k for k, _ in configs[0].sweep]
-    yield ["world", "mode", *sweep_keys, *OUTCOME_COLUMNS, *NUMBER_COLUMNS]
+    names = OUTCOME_COLUMNS + NUMBER_COLUMNS + tuple(n for n in ORACLE_COLUMNS if n in results)
+    yield ["world", "mode", *sweep_keys, *names]
     for c, config in enumerate(configs):
         fixed = [config.mode, *(f"{v:.10g}" for _, v in config.sweep)]
-        columns = [results[n][c] for n in OUTCOME_COLUMNS + NUMBER_COLUMNS]
+        columns = [results[n][c] for n in names]
         for i, world in enumerate(world_ids):
-            yield [str(int(world)), *fixed,
-                   *(_cell(n, col[i]) for n, col in zip(OUTCOME_COLUMNS + NUMBER_COLUMNS, columns))]
+            yield [str(int(world)), *fixed, *(_cell(n, col[i]) for n, col in zip(names, columns))]
 
 
 def csv_text(rows) -> str:
@@ -88,7 +92,7 @@ def differences(new: list[dict], baseline: list[dict], time_tol: float = 0.5,
     changed outcome, or a time to target that moved by more than max(time_tol seconds, rel_tol × baseline).
     Rows are matched on every non-metric column; a row in one table only has the column "row" and the
     values "missing" / "present"."""
-    metric = set(OUTCOME_COLUMNS) | set(NUMBER_COLUMNS)
+    metric = set(OUTCOME_COLUMNS) | set(NUMBER_COLUMNS) | set(ORACLE_COLUMNS)
 
     def key(row):
         return tuple((k, v) for k, v in row.items() if k not in metric)
@@ -151,13 +155,16 @@ def _sec(x) -> str:
 def summary_table(summary: dict) -> str:
     """The terminal table: one line per configuration, then the paired comparison beside the paper."""
     lines = [f"{'config':<28} {'worlds':>6} {'success':>8} {'reach':>8} {'collide':>8} {'timeout':>8} "
-             f"{'T mean':>7} {'T med':>7} {'T p95':>7} {'path':>6} {'min clr':>7}"]
+             f"{'T mean':>7} {'T med':>7} {'T p95':>7} {'path':>6} {'min clr':>7} {'pass.':>7} {'on pass.':>8} "
+             f"{'SPL':>5}"]
     for name, s in summary["configs"].items():
+        spl = "—" if s.get("spl") is None else f"{s['spl']:.3f}"
         lines.append(
             f"{name:<28} {s['worlds']:>6} {_pct(s['success_rate']):>8} {_pct(s['reach_rate']):>8} "
             f"{_pct(s['collision_rate']):>8} {_pct(s['timeout_rate']):>8} {_sec(s['time_to_target_mean']):>7} "
             f"{_sec(s['time_to_target_median']):>7} {_sec(s['time_to_target_p95']):>7} "
-            f"{s['path_length_mean']:>6.1f} {s['min_clearance']:>7.2f}"
+            f"{s['path_length_mean']:>6.1f} {s['min_clearance']:>7.2f} {_pct(s.get('passable_rate')):>7} "
+            f"{_pct(s.get('success_rate_passable')):>8} {spl:>5}"
         )
         f = s["failures"]
         if sum(f.values()):
@@ -165,10 +172,11 @@ def summary_table(summary: dict) -> str:
                          f"{f['trapped']} trapped")
     lines.append(f"paper (§VI): success {_pct(PAPER['success_rate'])} in every run")
     for name, p in summary.get("paired", {}).items():
-        ci = p["ci95"]
+        ci, cm = p["ci95"], p.get("gain_of_means_ci95")
         ours = "—" if p["mean_gain"] is None else (
-            f"{_pct(p['mean_gain'])} [95 % CI {_pct(ci[0])}, {_pct(ci[1])}] on {p['worlds_both_reached']} "
-            f"worlds, orbital faster in {_pct(p['orbital_faster'])}")
+            f"mean of gains {_pct(p['mean_gain'])} [95 % CI {_pct(ci[0])}, {_pct(ci[1])}], gain of mean times "
+            f"{_pct(p.get('gain_of_means'))} [{_pct(cm and cm[0])}, {_pct(cm and cm[1])}] on "
+            f"{p['worlds_both_reached']} worlds, orbital faster in {_pct(p['orbital_faster'])}")
         lines.append(f"time gain orbital vs reactive ({name}): ours {ours}; paper {_pct(PAPER['mean_gain'])}")
     if summary.get("fig11_gain") is not None:
         lines.append(f"time gain on the fig. 11 world: ours {_pct(summary['fig11_gain'])}; "

@@ -63,19 +63,27 @@ def _period(state: State, world: World, params: Params):
     candidates = selection.constrained(d_ro, d_seg, r_infl, world.valid, params.orbital)
     nearness = d_ro - jnp.where(params.rule1_edge, r_infl, 0.0)
     k, avoid = selection.rule1(candidates, nearness, d_pro, d_to)
-    centre = selection.pick(world.obstacles[:, :2], k)
+    centre, r_infl_k = selection.pick(world.obstacles[:, :2], k), selection.pick(r_infl, k)
 
     x_o, y_o = orbital.obstacle_frame(p, centre, world.target)
-    direction = orbital.limit_cycle_direction(y_o, state.avoiding, state.direction, params.rule2)
     same_obstacle = state.avoiding & (state.obstacle == k)
-    rc = orbital.limit_cycle_radius(x_o, selection.pick(r_infl, k), same_obstacle, state.rc, params)
+    previous = jnp.maximum(state.obstacle, 0)  # −1 (none) reads slot 0: only used while avoiding
+    overlap = orbital.influences_overlap(centre, r_infl_k, selection.pick(world.obstacles[:, :2], previous),
+                                         selection.pick(r_infl, previous))
+    carried = orbital.direction_carries_over(same_obstacle, overlap, params.rule2_overlap)
+    direction = orbital.limit_cycle_direction(y_o, state.avoiding, state.direction, params.rule2, carried)
+    rc = orbital.limit_cycle_radius(x_o, r_infl_k, same_obstacle, state.rc, params)
 
     # One sine and cosine of θ per period: the barrier makes XLA compute them once; without it XLA copies
     # `trig.cos_sin` into every fusion that reads the heading (about 230 more element operations a period).
     heading = jax.lax.optimization_barrier(control.heading_vector(theta))
     v_av, w_av, theta_e = control.avoidance_law(p - centre, heading, rc, direction, params)
     v_at, w_at, v1 = control.attraction_law(p, heading, world.target, params)
-    v, w = control.saturate(jnp.where(avoid, v_av, v_at), jnp.where(avoid, w_av, w_at), params)
+    # Step 9: the free attraction has no v bound; the constant-speed avoidance clips v and w separately.
+    v_max = jnp.where(avoid | params.attraction_saturated, params.v_max, jnp.inf)
+    keep_ratio = jnp.logical_not(avoid & params.avoidance_constant_speed)
+    v, w = control.saturate(jnp.where(avoid, v_av, v_at), jnp.where(avoid, w_av, w_at), v_max, params.w_max,
+                            keep_ratio)
 
     dt = params.dt
     p_new = p + v * dt * heading

@@ -46,26 +46,62 @@ def summarise(r: dict, c: int) -> dict:
         "min_clearance_mean": float(np.mean(r["min_clearance"][c])),
         "switches_mean": float(np.mean(r["switches"][c])),
         "failures": {k: failures.count(k) for k in ("collision", "oscillation", "trapped")},
+        **(_on_passable(r, c) if "passable" in r else {}),
+    }
+
+
+def _on_passable(r: dict, c: int) -> dict:
+    """The rates that the passability oracle allows: how many worlds have a collision-free path, the
+    success rate on those (what the paper's "every run reaches the target" is held against) and SPL."""
+    passable = r["passable"][c].astype(bool)
+    return {
+        "passable_rate": float(np.mean(passable)),
+        "success_rate_passable": float(np.mean(r["success"][c][passable])) if passable.any() else None,
+        "spl": spl(r["success"][c], r["path_length"][c], r["shortest_path"][c], passable),
     }
 
 
 def paired_gain(t_orbital: np.ndarray, t_reactive: np.ndarray, both: np.ndarray, seed: int = 0,
                 resamples: int = 2000) -> dict:
-    """Relative time gain 1 − T_orbital / T_reactive on the worlds where both reached the target: its mean
-    with a percentile-bootstrap 95 % interval, and the fraction of worlds where orbital was faster."""
-    gain = 1.0 - t_orbital[both] / t_reactive[both]
+    """The time gain of orbital over reactive on the worlds where both reached the target, two ways, each
+    with a percentile-bootstrap 95 % interval (the same resamples for both):
+    `mean_gain`, the mean of the per-world gains 1 − T_orbital / T_reactive, and `gain_of_means`,
+    1 − mean T_orbital / mean T_reactive (the paper's comparison of the mean times of its runs); and the
+    fraction of worlds where orbital was faster."""
+    t_o, t_r = t_orbital[both], t_reactive[both]
+    gain = 1.0 - t_o / t_r
     if gain.size == 0:
-        return {"worlds_both_reached": 0, "mean_gain": None, "ci95": None, "orbital_faster": None}
+        return {"worlds_both_reached": 0, "mean_gain": None, "ci95": None, "gain_of_means": None,
+                "gain_of_means_ci95": None, "orbital_faster": None}
     rng = np.random.default_rng(seed)
     # Resamples drawn in batches of about BOOTSTRAP_ELEMENTS indices: all at once would take 16 bytes ×
     # resamples × paired worlds (18 GB for the ~580 000 of a 10^6-world survey). The batches draw the
     # same random stream as one call would, so the interval does not depend on the batch size.
     batch = max(1, min(resamples, BOOTSTRAP_ELEMENTS // gain.size))
-    means = np.concatenate([gain[rng.integers(0, gain.size, (min(batch, resamples - done), gain.size))].mean(axis=1)
-                            for done in range(0, resamples, batch)])
+    means, ratios = [], []
+    for done in range(0, resamples, batch):
+        picks = rng.integers(0, gain.size, (min(batch, resamples - done), gain.size))
+        means.append(gain[picks].mean(axis=1))
+        ratios.append(1.0 - t_o[picks].mean(axis=1) / t_r[picks].mean(axis=1))
+    means, ratios = np.concatenate(means), np.concatenate(ratios)
     return {
         "worlds_both_reached": int(gain.size),
         "mean_gain": float(gain.mean()),
-        "ci95": [float(np.percentile(means, 2.5)), float(np.percentile(means, 97.5))],
+        "ci95": _interval(means),
+        "gain_of_means": float(1.0 - t_o.mean() / t_r.mean()),
+        "gain_of_means_ci95": _interval(ratios),
         "orbital_faster": float(np.mean(gain > 0)),
     }
+
+
+def _interval(resampled: np.ndarray) -> list[float]:
+    return [float(np.percentile(resampled, 2.5)), float(np.percentile(resampled, 97.5))]
+
+
+def spl(success: np.ndarray, path_length: np.ndarray, shortest: np.ndarray, passable: np.ndarray) -> float | None:
+    """Success weighted by path length (Anderson et al. 2018), over the passable worlds:
+    mean of S_i · ℓ_i / max(p_i, ℓ_i), with ℓ_i the shortest collision-free path and p_i the robot's."""
+    if not passable.any():
+        return None
+    s, p, l = success[passable], path_length[passable], shortest[passable]
+    return float(np.mean(np.where(s, l / np.maximum(np.maximum(p, l), 1e-12), 0.0)))

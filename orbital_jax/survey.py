@@ -35,6 +35,12 @@ MODES: dict[str, dict[str, bool]] = {
     "reactive-no-rule2": {"orbital": False, "rule2": False},
     "reactive-no-rule3": {"orbital": False, "rule3": False},
     "orbital-rule1-centre": {"orbital": True, "rule1_edge": False},
+    "orbital-rule2-overlap": {"orbital": True, "rule2": True, "rule2_overlap": True},
+    "reactive-rule2-overlap": {"orbital": False, "rule2": True, "rule2_overlap": True},
+    "orbital-free-attraction": {"orbital": True, "attraction_saturated": False},
+    "reactive-free-attraction": {"orbital": False, "attraction_saturated": False},
+    "orbital-constant-avoidance": {"orbital": True, "avoidance_constant_speed": True},
+    "reactive-constant-avoidance": {"orbital": False, "avoidance_constant_speed": True},
 }
 
 # Params fields read when a world is built rather than while it runs: the default target radius of a world

@@ -46,6 +46,9 @@ class Params:
     rule2: Array = True  # keep the limit-cycle direction while avoidance stays active (Rule 2)
     rule3: Array = True  # use the ξ offset in the attractive phase (Rule 3); off means R_c = R_I
     rule1_edge: Array = True  # Rule 1 ranks by D_RO − R_I (distance to the circle of influence), not D_RO
+    rule2_overlap: Array = False  # Rule 2 keeps it across a change of obstacle only if the R_I circles overlap (fig. 7)
+    attraction_saturated: Array = True  # the attraction law obeys v_max too; off: only its w is bounded (w_max)
+    avoidance_constant_speed: Array = False  # avoidance clips v and w each to its bound instead of scaling both
     stop_on_collision: Array = False  # end the run at the first collision instead of going on
 
     def replace(self, **changes) -> "Params":
@@ -60,7 +63,8 @@ class Params:
 
 
 PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
-FLAG_NAMES: tuple[str, ...] = ("orbital", "rule2", "rule3", "rule1_edge", "stop_on_collision")
+FLAG_NAMES: tuple[str, ...] = ("orbital", "rule2", "rule3", "rule1_edge", "rule2_overlap", "attraction_saturated",
+                               "avoidance_constant_speed", "stop_on_collision")
 
 
 def num_steps_for(params: Params) -> int:

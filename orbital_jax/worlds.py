@@ -6,17 +6,28 @@ influence (an obstacle whose circle holds the target would keep the orbital cont
 
 Families (the square is the paper's fig. 11 frame, x and y in [10, 26] m; start and target at opposite
 corners, 1 m inside):
-- `paper`: `num_obstacles` (25) obstacles, centres uniform in the square, radii uniform in [0.3, 0.8] m;
+- `paper`: `obstacles` (25) obstacles, centres uniform in the square, radii uniform in [0.3, 0.8] m;
   obstacles may overlap each other, as random placement gives (our reading of §VI, see README).
-- `sparse`: obstacles accepted one by one only if no two circles of influence overlap (so fewer than
-  `num_obstacles` may fit: the rest of the slots stay invalid).
-- `dense`: 1.6 × `num_obstacles` obstacles of radius [0.5, 1.2] m, overlaps allowed.
+- `sparse`: the same, but no two circles of influence may overlap (`max_overlap` = 0), so fewer than
+  `obstacles` may fit: the rest of the slots stay invalid.
+- `dense`: 1.6 × `obstacles` obstacles of radius [0.5, 1.2] m, overlaps allowed.
 - `u-trap`: two U-shaped groups of 7 obstacles across the start–target line, each opening toward the
-  robot, with random place and tilt, plus random obstacles filling the remaining slots.
+  robot, with random place and tilt, plus random obstacles of radius [0.3, 0.6] m filling the remaining
+  slots.
+
+A `Family` holds a family's parameters, the difficulty axis of a survey: `obstacles`, the radius range
+`r_min`..`r_max` and `max_overlap`, the deepest two circles of influence may overlap,
+R_I,i + R_I,j − |c_i − c_j| ≤ max_overlap [m] (candidates are kept greedily, in draw order; inf: no bound,
+0: no overlap). Two obstacles leave the robot a gap of 2 (R_R + margin) − overlap between their surfaces,
+so with the default margin the gap stays wider than the robot while the overlap is at most 2 · margin
+= 1 m. The bound applies to the random obstacles (not to the U groups of `u-trap`). World i is drawn from
+the same key at every point of a family sweep (common random numbers): the points differ only by what
+their parameters change.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from functools import partial
 
@@ -26,15 +37,54 @@ import jax.numpy as jnp
 from .types import Params, World
 
 FAMILIES = ("paper", "sparse", "dense", "u-trap")
+FAMILY_PARAMS = ("obstacles", "r_min", "r_max", "max_overlap")
+
+
+@dataclasses.dataclass(frozen=True)
+class Family:
+    """A world family and its parameters (static: the generator compiles once per family point)."""
+
+    name: str = "paper"
+    obstacles: int = 25  # obstacles drawn (dense: 1.6 × as many slots)
+    r_min: float = 0.3  # obstacle radius range [m]
+    r_max: float = 0.8
+    max_overlap: float = math.inf  # deepest overlap of two circles of influence [m]
+
+    @property
+    def slots(self) -> int:
+        """Obstacle slots the family's worlds have."""
+        return int(math.ceil(1.6 * self.obstacles)) if self.name == "dense" else self.obstacles
+
+    def changes(self) -> dict:
+        """The parameters that differ from the family's defaults."""
+        default = make_family(self.name)
+        return {k: getattr(self, k) for k in FAMILY_PARAMS if getattr(self, k) != getattr(default, k)}
+
+
+_DEFAULTS = {"paper": {}, "sparse": {"max_overlap": 0.0}, "dense": {"r_min": 0.5, "r_max": 1.2},
+             "u-trap": {"r_max": 0.6}}
+
+
+def make_family(name: str = "paper", **changes) -> Family:
+    """The family `name` with its default parameters, `changes` applied and checked."""
+    if name not in FAMILIES:
+        raise ValueError(f"unknown family {name!r}; choose one of {', '.join(FAMILIES)}")
+    unknown = set(changes) - set(FAMILY_PARAMS)
+    if unknown:
+        raise ValueError(f"unknown family parameter {sorted(unknown)[0]!r}; known: {', '.join(FAMILY_PARAMS)}")
+    f = Family(name, **{**_DEFAULTS[name], **changes})
+    if f.obstacles != int(f.obstacles) or f.obstacles < 1:
+        raise ValueError(f"obstacles must be a whole number of at least 1, got {f.obstacles}")
+    if not 0 < f.r_min <= f.r_max < math.inf:
+        raise ValueError(f"obstacle radii need 0 < r_min <= r_max, got r_min = {f.r_min}, r_max = {f.r_max}")
+    if not f.max_overlap >= 0:
+        raise ValueError(f"max_overlap must be >= 0 (inf for no bound), got {f.max_overlap}")
+    return dataclasses.replace(f, obstacles=int(f.obstacles), r_min=float(f.r_min), r_max=float(f.r_max),
+                               max_overlap=float(f.max_overlap))
 LOW, HIGH = 10.0, 26.0  # the square of fig. 11 [m]
 START = (LOW + 1.0, LOW + 1.0)
 TARGET = (HIGH - 1.0, HIGH - 1.0)
 _CANDIDATES = 8  # candidate draws per slot for rejection sampling
-
-
-def num_slots(family: str, num_obstacles: int) -> int:
-    """Obstacle slots a family uses for `num_obstacles` (dense draws more)."""
-    return int(math.ceil(1.6 * num_obstacles)) if family == "dense" else num_obstacles
 
 
 def _clear_of_ends(centres, radii, params: Params):
@@ -52,20 +102,21 @@ def _first_accepted(accepted, centres, radii, n):
     return obstacles, accepted[order]
 
 
-def _random_obstacles(key, n, r_min, r_max, params, separated):
-    """n obstacles by rejection from n·_CANDIDATES uniform draws; with `separated`, greedily keep only
-    candidates whose circle of influence overlaps no earlier kept one."""
+def _random_obstacles(key, n, r_min, r_max, params, max_overlap):
+    """n obstacles by rejection from n·_CANDIDATES uniform draws; with a finite `max_overlap`, greedily
+    keep only candidates whose circle of influence overlaps no earlier kept one by more than it."""
     m = n * _CANDIDATES
     k_xy, k_r = jax.random.split(key)
     centres = jax.random.uniform(k_xy, (m, 2), minval=LOW, maxval=HIGH)
     radii = jax.random.uniform(k_r, (m,), minval=r_min, maxval=r_max)
     ok = _clear_of_ends(centres, radii, params)
-    if separated:
+    if max_overlap != math.inf:
         r_infl = params.robot_radius + radii + params.margin
-        reach = jnp.linalg.norm(centres[:, None] - centres[None], axis=-1) < r_infl[:, None] + r_infl[None]
+        overlap = r_infl[:, None] + r_infl[None] - jnp.linalg.norm(centres[:, None] - centres[None], axis=-1)
+        too_deep = overlap > max_overlap
 
         def keep(i, kept):
-            clash = jnp.any(kept & reach[i] & (jnp.arange(m) < i))
+            clash = jnp.any(kept & too_deep[i] & (jnp.arange(m) < i))
             return kept.at[i].set(ok[i] & ~clash & (jnp.sum(kept) < n))
 
         ok = jax.lax.fori_loop(0, m, keep, jnp.zeros(m, bool))
@@ -89,49 +140,46 @@ def _u_group(key, params):
     return jnp.concatenate([centre + rotated, jnp.full((7, 1), 0.6)], axis=-1)
 
 
-def _u_trap(key, n, params):
+def _u_trap(key, f: Family, params):
     k1, k2, k3 = jax.random.split(key, 3)
+    n = f.slots
     groups = jnp.concatenate([_u_group(k1, params), _u_group(k2, params)])
     groups = groups[: min(n, len(groups))]
-    rest, rest_valid = _random_obstacles(k3, n - len(groups), 0.3, 0.6, params, False) if n > len(
+    rest, rest_valid = _random_obstacles(k3, n - len(groups), f.r_min, f.r_max, params, f.max_overlap) if n > len(
         groups) else (jnp.zeros((0, 3)), jnp.zeros((0,), bool))
     valid_groups = _clear_of_ends(groups[:, :2], groups[:, 2], params)
     return jnp.concatenate([groups, rest]), jnp.concatenate([valid_groups, rest_valid])
 
 
-def _one_world(key, family: str, num_obstacles: int, params: Params) -> World:
-    n = num_slots(family, num_obstacles)
-    if family == "paper":
-        obstacles, valid = _random_obstacles(key, n, 0.3, 0.8, params, False)
-    elif family == "sparse":
-        obstacles, valid = _random_obstacles(key, n, 0.3, 0.8, params, True)
-    elif family == "dense":
-        obstacles, valid = _random_obstacles(key, n, 0.5, 1.2, params, False)
+def _one_world(key, f: Family, params: Params) -> World:
+    if f.name == "u-trap":
+        obstacles, valid = _u_trap(key, f, params)
     else:
-        obstacles, valid = _u_trap(key, n, params)
+        obstacles, valid = _random_obstacles(key, f.slots, f.r_min, f.r_max, params, f.max_overlap)
     start, target = jnp.array(START), jnp.array(TARGET)
     heading = jnp.arctan2(target[1] - start[1], target[0] - start[0])
     return World(start, heading, target, jnp.asarray(params.target_radius, start.dtype),
                  jnp.where(valid[:, None], obstacles, 0.0), valid)
 
 
-def generate(seed: int, indices, family: str = "paper", num_obstacles: int = 25,
+def generate(seed: int, indices, family: str | Family = "paper", num_obstacles: int = 25,
              params: Params = Params()) -> World:
-    """Worlds for the global world `indices` (a 1-D array) of run `seed`, batched on the leading axis."""
-    if family not in FAMILIES:
-        raise ValueError(f"unknown family {family!r}; choose one of {', '.join(FAMILIES)}")
-    if num_obstacles < 1:
-        raise ValueError(f"--obstacles must be at least 1, got {num_obstacles}")
+    """Worlds for the global world `indices` (a 1-D array) of run `seed`, batched on the leading axis:
+    `family` a name (with `num_obstacles` obstacles) or a `Family`."""
+    if isinstance(family, str):
+        if num_obstacles < 1:
+            raise ValueError(f"--obstacles must be at least 1, got {num_obstacles}")
+        family = make_family(family, obstacles=num_obstacles)
     # Drawn in 32 bits whatever the run's precision, then cast to it: `jax.random` draws other numbers in
     # float64, and a seed must give the same worlds with and without x64 (float32 values are exact there).
     with jax.enable_x64(False):
-        batch = _generate(jnp.uint32(seed), jnp.asarray(indices, jnp.int32), params, family, num_obstacles)
+        batch = _generate(jnp.uint32(seed), jnp.asarray(indices, jnp.int32), params, family)
     real = jnp.result_type(float)
     return jax.tree.map(lambda a: a.astype(real) if jnp.issubdtype(a.dtype, jnp.floating) else a, batch)
 
 
-@partial(jax.jit, static_argnames=("family", "num_obstacles"))
-def _generate(seed, indices, params: Params, family: str, num_obstacles: int) -> World:
+@partial(jax.jit, static_argnames=("family",))
+def _generate(seed, indices, params: Params, family: Family) -> World:
     base = jax.random.key(seed)
     keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(indices)
-    return jax.vmap(lambda k: _one_world(k, family, num_obstacles, params))(keys)
+    return jax.vmap(lambda k: _one_world(k, family, params))(keys)

@@ -435,7 +435,6 @@ def test_v2_transient_decrease_from_a_large_heading_error():
 # --------------------------------------------------------------------------------------------------
 
 def test_saturate():
-    params = P.replace(v_max=0.5, w_max=2.0)
     rng = np.random.default_rng(3)
     v = rng.uniform(-3, 3, 400)
     w = rng.uniform(-10, 10, 400)
@@ -444,7 +443,7 @@ def test_saturate():
     v[40:60] = rng.uniform(-0.5, 0.5, 20)
     w[40:60] = rng.uniform(-2.0, 2.0, 20)
     with jax.enable_x64(True):
-        vs, ws = (np.asarray(a) for a in control.saturate(jnp.asarray(v), jnp.asarray(w), params))
+        vs, ws = (np.asarray(a) for a in control.saturate(jnp.asarray(v), jnp.asarray(w), 0.5, 2.0))
         assert np.all(np.isfinite(vs)) and np.all(np.isfinite(ws))
         assert np.all(np.abs(vs) <= 0.5 + 1e-12) and np.all(np.abs(ws) <= 2.0 + 1e-12)
         # one common factor in (0, 1]: the direction of (v, w) is kept
@@ -457,19 +456,28 @@ def test_saturate():
         np.testing.assert_array_equal(ws[inside], w[inside])
         binding = np.maximum(np.abs(vs[~inside]) / 0.5, np.abs(ws[~inside]) / 2.0)
         np.testing.assert_allclose(binding, 1.0, rtol=1e-12)
-        zv, zw = control.saturate(jnp.float64(0.0), jnp.float64(0.0), params)
+        zv, zw = control.saturate(jnp.float64(0.0), jnp.float64(0.0), 0.5, 2.0)
         assert float(zv) == 0.0 and float(zw) == 0.0
+        # without keep_ratio each speed is clipped to its own bound (to the last bits: a division)
+        cv, cw = (np.asarray(a) for a in control.saturate(jnp.asarray(v), jnp.asarray(w), 0.5, 2.0, False))
+        np.testing.assert_allclose(cv, np.clip(v, -0.5, 0.5), rtol=1e-15)
+        np.testing.assert_allclose(cw, np.clip(w, -2.0, 2.0), rtol=1e-15)
+        # an infinite bound imposes no limit: only w's bound scales (v, w)
+        fv, fw = (np.asarray(a) for a in control.saturate(jnp.asarray(v), jnp.asarray(w), np.inf, 2.0))
+        np.testing.assert_allclose(fv, v / np.maximum(1.0, np.abs(w) / 2.0), rtol=1e-15)
+        np.testing.assert_allclose(fw, w / np.maximum(1.0, np.abs(w) / 2.0), rtol=1e-15)
 
 
 @pytest.mark.parametrize("v_max, w_max", [(0.0, 2.0), (0.5, 0.0), (0.0, 0.0)])
 def test_saturate_with_a_zero_limit_follows_the_reference(v_max, w_max):
-    """A zero speed imposes no limit even when its own bound is 0 (it once stopped the other speed)."""
-    params = P.replace(v_max=v_max, w_max=w_max)
+    """A zero speed imposes no limit even when its own bound is 0 (it once stopped the other speed); the
+    same with each speed clipped to its own bound (keep_ratio=False)."""
     for v, w in [(0.0, 1.5), (0.3, 0.0), (0.3, 1.5), (0.0, 0.0), (-0.7, -3.0)]:
-        with jax.enable_x64(True):
-            got = control.saturate(jnp.float64(v), jnp.float64(w), params)
-        np.testing.assert_allclose([float(x) for x in got], reference.saturate(v, w, v_max, w_max),
-                                   rtol=1e-12, err_msg=f"{v=} {w=}")
+        for keep_ratio in (True, False):
+            with jax.enable_x64(True):
+                got = control.saturate(jnp.float64(v), jnp.float64(w), v_max, w_max, keep_ratio)
+            want = reference.saturate(v, w, v_max, w_max, keep_ratio)
+            np.testing.assert_allclose([float(x) for x in got], want, rtol=1e-12, err_msg=f"{v=} {w=} {keep_ratio=}")
 
 
 # --------------------------------------------------------------------------------------------------

@@ -7,7 +7,8 @@ In float64 on random 25-obstacle worlds of the `paper` family, in both activatio
   between obstacles for minutes and 1e-16 differences grow, see tests/test_reference.py), so it is compared
   on its outcome only;
 - the same comparison against the vmapped, compiled JAX rollout;
-- its options (`compact`, `stop_when_done`) change no result, and its statistics count the live periods.
+- its options (`compact`, `stop_when_done`) change no result, and its statistics count the live periods;
+- the survey modes of the paper's readings that are switches against the reference, on a few worlds.
 Handcrafted worlds cover the singular points (robot on an obstacle centre, on the target, no obstacle) and
 the exact Rule 1 ties, with floating-point errors raised; float32 worlds keep their dtype.
 """
@@ -22,6 +23,7 @@ import pytest
 
 import orbital_jax as oj
 from orbital_jax import numpy_baseline, reference, worlds
+from orbital_jax.survey import MODES
 from outputs import badly_formed
 
 NUM_WORLDS = 32
@@ -148,6 +150,22 @@ def test_singular_points_and_rule1_ties(orbital):
                     assert getattr(out, name)[i] == pytest.approx(want, rel=1e-9, abs=1e-9, nan_ok=True), \
                         f"world {i}: {name}"
     assert np.isposinf(out.min_clearance[2]) and out.reached[1] and out.steps[1] == 0
+
+
+READINGS = [m for m in MODES if m.endswith(("-rule2-overlap", "-free-attraction", "-constant-avoidance"))]
+
+
+@pytest.mark.parametrize("mode", READINGS)
+def test_readings_match_reference(batch, mode):
+    """The survey modes of the paper's readings that are switches (`rule2_overlap`, `attraction_saturated`,
+    `avoidance_constant_speed`; docs/method.md steps 5 and 9), on 8 worlds, against the reference."""
+    params = oj.Params().replace(**MODES[mode])
+    n = oj.num_steps_for(params)
+    few = jax.tree.map(lambda a: a[:8], batch)
+    out = _strict_rollout(few, params, n)
+    reaching = sum(_compare(out, reference.rollout(_world(few, i), params, n), i, mode) for i in range(8))
+    print(f"\n{mode}: outcomes equal on 8/8 worlds, {reaching} reach the target and agree on every metric")
+    assert reaching >= 2  # compared on every metric; the others on their outcome
 
 
 def test_float32_follows_the_worlds_dtype(batch):

@@ -345,3 +345,34 @@ def test_bootstrap_in_batches_matches_one_batch(monkeypatch):
     assert batched == whole
     lo, hi = whole["ci95"]
     assert lo < whole["mean_gain"] < hi
+    lo, hi = whole["gain_of_means_ci95"]
+    assert lo < whole["gain_of_means"] < hi
+
+
+def test_the_gain_both_ways():
+    """The mean of per-world gains and the gain of the mean times agree when every world gains alike and
+    differ when the long runs gain differently from the short ones (the paper compares mean times)."""
+    from orbital_jax import stats
+
+    t_reactive = np.array([50.0, 100.0, 150.0, 200.0])
+    alike = stats.paired_gain(0.9 * t_reactive, t_reactive, np.ones(4, bool))
+    assert alike["mean_gain"] == pytest.approx(0.1) and alike["gain_of_means"] == pytest.approx(0.1)
+    assert alike["ci95"] == pytest.approx([0.1, 0.1]) and alike["gain_of_means_ci95"] == pytest.approx([0.1, 0.1])
+    # short runs 20 % slower, long runs 20 % faster: per-world gains average 0, the mean times gain
+    t_orbital = t_reactive * np.array([1.2, 1.2, 0.8, 0.8])
+    mixed = stats.paired_gain(t_orbital, t_reactive, np.array([True, True, True, True]))
+    assert mixed["mean_gain"] == pytest.approx(0.0, abs=1e-12)
+    assert mixed["gain_of_means"] == pytest.approx(1 - (60 + 120 + 120 + 160) / 500)
+    only = stats.paired_gain(t_orbital, t_reactive, np.array([True, False, False, False]))
+    assert only["worlds_both_reached"] == 1 and only["gain_of_means"] == pytest.approx(-0.2)
+
+
+def test_spl_weights_success_by_the_shortest_path():
+    from orbital_jax import stats
+
+    success = np.array([True, True, False, True])
+    path = np.array([10.0, 20.0, 5.0, 8.0])
+    shortest = np.array([10.0, 10.0, 5.0, 9.0])  # the last robot path is "shorter": it stops R_T early
+    passable = np.array([True, True, True, False])
+    assert stats.spl(success, path, shortest, passable) == pytest.approx((1.0 + 0.5 + 0.0) / 3)
+    assert stats.spl(success, path, shortest, np.zeros(4, bool)) is None

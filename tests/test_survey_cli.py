@@ -168,3 +168,62 @@ def test_bad_world_ids_are_rejected(tmp_path, capsys, ids, expect):
     status = cli.main(["--out", str(tmp_path / "out"), "--worlds-file", str(path), "--no-progress"])
     err = capsys.readouterr().err.strip()
     assert status == 2 and expect in err and len(err.splitlines()) == 1
+
+
+def test_a_family_sweep_point_equals_a_run_with_that_family_param(tmp_path):
+    """One command, every point on its own worlds: a point gives the rows of a --family-param run."""
+    flags = WORLDS[:4] + ["--modes", "orbital,reactive", "--no-progress"]
+    assert cli.main(["--out", str(tmp_path / "sweep"), *flags, "--family-sweep", "max_overlap=0,0.5,inf",
+                     "--family-sweep", "robot_radius=0.6,0.8"]) == 0
+    assert cli.main(["--out", str(tmp_path / "one"), *flags, "--family-param", "max_overlap=0.5",
+                     "--family-param", "robot_radius=0.6"]) == 0
+    rows = report.read_csv(str(tmp_path / "sweep" / "runs.csv"))
+    assert len(rows) == 6 * 2 * 3 * 2 and {r["max_overlap"] for r in rows} == {"0", "0.5", "inf"}
+    point = [{k: v for k, v in r.items() if k not in ("max_overlap", "robot_radius")} for r in rows
+             if r["max_overlap"] == "0.5" and r["robot_radius"] == "0.6"]
+    assert point == report.read_csv(str(tmp_path / "one" / "runs.csv"))
+    summary = json.loads((tmp_path / "sweep" / "summary.json").read_text())
+    config = summary["configs"]["orbital max_overlap=0.5 robot_radius=0.6"]
+    assert config["family"]["max_overlap"] == 0.5 and config["params"]["robot_radius"] == 0.6
+    assert len(summary["paired"]) == 6 and summary["run"]["family_sweep"]["max_overlap"] == "0,0.5,inf"
+    # the default family point is the plain family: the same worlds as a run without family flags
+    assert cli.main(["--out", str(tmp_path / "plain"), *flags]) == 0
+    default = [{k: v for k, v in r.items() if k not in ("max_overlap", "robot_radius")} for r in rows
+               if r["max_overlap"] == "inf" and r["robot_radius"] == "0.8"]
+    assert default == report.read_csv(str(tmp_path / "plain" / "runs.csv"))
+
+
+@pytest.mark.parametrize("argv, expect", [
+    (["--family-param", "size=3"], "unknown family parameter 'size'"),
+    (["--family-param", "r_min=0.9"], "0 < r_min <= r_max"),
+    (["--family-sweep", "max_overlap=-1,0"], "max_overlap must be >= 0"),
+    (["--family-sweep", "max_overlap=0,0"], "needs distinct values"),
+    (["--family-param", "max_overlap=0", "--family-sweep", "max_overlap=1,2"], "both set max_overlap"),
+    (["--family-param", "robot_radius=0.5", "--param", "robot_radius=0.6"], "give it once"),
+    (["--obstacles", "5", "--family-param", "obstacles=6"], "give one"),
+    (["--worlds-file", EXAMPLE, "--family-sweep", "max_overlap=0,1"], "leave out --family-sweep"),
+])
+def test_bad_family_flags_are_one_line_before_any_work(tmp_path, capsys, argv, expect):
+    out = tmp_path / "out"
+    status = cli.main(["--out", str(out), "--no-progress", *argv])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1 and expect in err, err
+    assert not out.exists()
+
+
+def test_oracle_columns_spl_and_the_variants_paired(tmp_path, capsys):
+    flags = WORLDS[:4] + ["--no-progress", "--modes", "orbital,reactive,orbital-rule2-overlap,reactive-rule2-overlap"]
+    assert cli.main(["--out", str(tmp_path / "a"), *flags]) == 0
+    rows = report.read_csv(str(tmp_path / "a" / "runs.csv"))
+    assert all(r["passable"] == "1" and float(r["shortest_path"]) >= 14 * 2 ** 0.5 - 1e-6 for r in rows)
+    for r in rows:  # a robot that reached never beat the shortest path by more than the target's radius
+        if r["reached"] == "1":
+            assert float(r["path_length"]) >= float(r["shortest_path"]) - 0.2 - 1e-6
+    summary = json.loads((tmp_path / "a" / "summary.json").read_text())
+    assert set(summary["paired"]) == {"all worlds", "rule2-overlap"}
+    for config in summary["configs"].values():
+        assert 0 <= config["spl"] <= config["success_rate_passable"] <= 1 and config["passable_rate"] == 1
+    assert "gain of mean times" in capsys.readouterr().out
+    assert cli.main(["--out", str(tmp_path / "b"), *flags, "--no-oracle"]) == 0
+    assert "passable" not in report.read_csv(str(tmp_path / "b" / "runs.csv"))[0]
+    assert "spl" not in json.loads((tmp_path / "b" / "summary.json").read_text())["configs"]["orbital"]

@@ -1,0 +1,76 @@
+"""The world families and their parameters: bounds respected, one world per (seed, family point, index)
+whatever the batch, the default families unchanged by the generalisation."""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import numpy as np
+import pytest
+
+from orbital_jax import Params, worlds
+
+PARAMS = Params()
+
+
+def _numpy(batch):
+    return jax.tree.map(np.asarray, batch)
+
+
+def _influence(batch, params=PARAMS):
+    return params.robot_radius + batch.obstacles[..., 2] + params.margin
+
+
+@pytest.mark.parametrize("max_overlap", [0.0, 0.4, 1.0])
+def test_no_two_circles_of_influence_overlap_more_than_the_bound(max_overlap):
+    f = worlds.make_family("paper", max_overlap=max_overlap, r_min=0.4, r_max=0.7, obstacles=20)
+    batch = _numpy(worlds.generate(2, np.arange(64), f))
+    r = _influence(batch)
+    centres = batch.obstacles[..., :2]
+    overlap = r[:, :, None] + r[:, None, :] - np.linalg.norm(centres[:, :, None] - centres[:, None], axis=-1)
+    pair = batch.valid[:, :, None] & batch.valid[:, None, :] & ~np.eye(20, dtype=bool)
+    assert np.all(overlap[pair] <= max_overlap + 1e-5)
+    if max_overlap > 0:  # the bound is reached: the family is not simply the overlap-free one
+        assert overlap[pair].max() > 0
+    radii = batch.obstacles[..., 2][batch.valid]
+    assert radii.min() >= 0.4 and radii.max() <= 0.7
+    assert batch.valid.sum(axis=1).max() <= 20 and batch.valid.sum(axis=1).min() >= 10
+    for end in (batch.start, batch.target):  # start and target outside every circle of influence
+        gap = np.linalg.norm(centres - end[:, None], axis=-1) - r
+        assert np.all(gap[batch.valid] > 0)
+
+
+def test_a_looser_bound_lets_more_obstacles_in():
+    counts = [_numpy(worlds.generate(0, np.arange(64), worlds.make_family("paper", max_overlap=m))).valid.sum()
+              for m in (0.0, 0.5, 1.0, math.inf)]
+    assert counts == sorted(counts) and counts[-1] == 64 * 25 and counts[0] < counts[-1]
+
+
+def test_world_i_depends_only_on_seed_family_point_and_index():
+    f = worlds.make_family("dense", max_overlap=0.8, obstacles=12)
+    whole = _numpy(worlds.generate(9, np.arange(30), f))
+    part = _numpy(worlds.generate(9, np.array([29, 3, 17]), f))
+    for a, b in zip(jax.tree.leaves(whole), jax.tree.leaves(part)):
+        np.testing.assert_array_equal(a[[29, 3, 17]], b)
+    other_seed = _numpy(worlds.generate(10, np.arange(30), f))
+    assert not np.array_equal(other_seed.obstacles, whole.obstacles)
+
+
+def test_the_named_families_are_their_family_points():
+    """`sparse` is `paper` with max_overlap = 0, and the defaults give the families as they were."""
+    sparse = _numpy(worlds.generate(4, np.arange(16), "sparse"))
+    bounded = _numpy(worlds.generate(4, np.arange(16), worlds.make_family("paper", max_overlap=0.0)))
+    for a, b in zip(jax.tree.leaves(sparse), jax.tree.leaves(bounded)):
+        np.testing.assert_array_equal(a, b)
+    assert worlds.make_family("paper").changes() == {}
+    assert worlds.make_family("paper", max_overlap=0.5).changes() == {"max_overlap": 0.5}
+    assert worlds.make_family("dense", obstacles=10).slots == 16
+
+
+@pytest.mark.parametrize("changes, expect", [({"r_min": 0.9}, "0 < r_min <= r_max"), ({"r_min": 0.0}, "0 < r_min"),
+                                             ({"max_overlap": -1.0}, "max_overlap must be >= 0"),
+                                             ({"obstacles": 2.5}, "whole number"), ({"size": 3}, "unknown family parameter")])
+def test_bad_family_parameters_are_refused(changes, expect):
+    with pytest.raises(ValueError, match=expect):
+        worlds.make_family("paper", **changes)
