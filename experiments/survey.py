@@ -492,6 +492,9 @@ def _run_share(plan: Plan, args, dtype):
         results = _run_groups(plan, mine, args, dtype, not args.no_progress and rank == 0, load)
     else:  # fewer worlds than processes: this one gathers empty columns of the same types
         results = empty_results(plan.world_chunk(np.arange(1), 0), plan.configs, dtype)
+        if args.oracle:
+            results |= {"passable": np.zeros((len(plan.configs), 0), bool),
+                        "shortest_path": np.zeros((len(plan.configs), 0), np.float64)}
     if count == 1:
         return results, load
     share = -(-plan.num_worlds // count)

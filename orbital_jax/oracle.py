@@ -24,8 +24,12 @@ radius), angles on a circle of radius r with ε / r: tangent segments touch the 
 and round-off must not count that as entering it. Paths grazing a disc by less than ε count as free.
 
 A start or target inside an inflated disc (closer to its centre than r − ε) makes the world not passable
-(`passable` False, `length` inf); the random world families never do that (they keep both outside every
-circle of influence, which is larger than the inflated disc).
+(`passable` False, `length` inf). The random world families never do that at the robot radius they were
+generated with (they keep both outside every circle of influence, larger than the inflated disc); a
+larger `robot_radius` can.
+
+`shortest_paths` gives the batch's passability and lengths; `shortest_path` one world's path itself.
+Cost: about 2 ms per 25-obstacle `paper` world and 4 ms per `dense` one (40 obstacles) on one CPU core.
 """
 
 from __future__ import annotations

@@ -42,6 +42,9 @@ def test_a_sweep_point_equals_a_run_with_that_value_as_param(tmp_path, source, k
     point = [{k: v for k, v in r.items() if k != key} for r in report.read_csv(str(tmp_path / "sweep" / "runs.csv"))
              if float(r[key]) == float(value)]
     assert point == report.read_csv(str(tmp_path / "param" / "runs.csv"))
+    if source == "file":  # the rows are named by the file's ids (its position where a world gives none)
+        raw = json.loads(open(EXAMPLE).read())["worlds"]
+        assert [r["world"] for r in point] == [str(w.get("id", i)) for i, w in enumerate(raw)] == ["7", "12", "2"]
     summary = json.loads((tmp_path / "sweep" / "summary.json").read_text())
     assert summary["configs"][f"orbital {key}={float(value):g}"]["params"][key] == float(value)
 
@@ -69,6 +72,14 @@ def test_each_configuration_runs_to_its_own_horizon(tmp_path):
     (["--sweep", "target_radius=0.05,0.2"], "l1 = 0.1 must be <= target_radius = 0.05"),
     (["--sweep", "w_max=2,1000"], "w_max · t_max"),
     (["--worlds-file", EXAMPLE, "--sweep", "robot_radius=0.8,2.5"], "the start"),
+    (["--family-param", "size=3"], "unknown family parameter 'size'"),
+    (["--family-param", "r_min=0.9"], "0 < r_min <= r_max"),
+    (["--family-sweep", "max_overlap=-1,0"], "max_overlap must be >= 0"),
+    (["--family-sweep", "max_overlap=0,0"], "needs distinct values"),
+    (["--family-param", "max_overlap=0", "--family-sweep", "max_overlap=1,2"], "both set max_overlap"),
+    (["--family-param", "robot_radius=0.5", "--param", "robot_radius=0.6"], "give it once"),
+    (["--obstacles", "5", "--family-param", "obstacles=6"], "give one"),
+    (["--worlds-file", EXAMPLE, "--family-sweep", "max_overlap=0,1"], "leave out --family-sweep"),
 ])
 def test_conflicting_or_bad_input_is_one_line_before_any_work(tmp_path, capsys, argv, expect):
     out = tmp_path / "out"
@@ -146,18 +157,6 @@ def test_ends_inside_a_circle_of_influence_are_warned_about_by_world_id(tmp_path
     assert len(err) == 1 and "warning: world 41: the target is inside obstacle 0's circle of influence" in err[0]
 
 
-def test_world_ids_of_a_world_file_name_the_rows(tmp_path):
-    raw = json.loads(open(EXAMPLE).read())
-    rows = _survey_file(tmp_path, EXAMPLE)
-    assert [r["world"] for r in rows] == [str(w.get("id", i)) for i, w in enumerate(raw["worlds"])]
-
-
-def _survey_file(tmp_path, path):
-    assert cli.main(["--out", str(tmp_path / "out"), "--worlds-file", path, "--modes", "orbital",
-                     "--no-progress"]) == 0
-    return report.read_csv(str(tmp_path / "out" / "runs.csv"))
-
-
 @pytest.mark.parametrize("ids, expect", [([3, 3], "id 3 is also the id of world 0"),
                                          ([1, -2], "field 'id' must be a non-negative integer"),
                                          ([1, "a"], "field 'id' must be a non-negative integer")])
@@ -191,24 +190,6 @@ def test_a_family_sweep_point_equals_a_run_with_that_family_param(tmp_path):
     default = [{k: v for k, v in r.items() if k not in ("max_overlap", "robot_radius")} for r in rows
                if r["max_overlap"] == "inf" and r["robot_radius"] == "0.8"]
     assert default == report.read_csv(str(tmp_path / "plain" / "runs.csv"))
-
-
-@pytest.mark.parametrize("argv, expect", [
-    (["--family-param", "size=3"], "unknown family parameter 'size'"),
-    (["--family-param", "r_min=0.9"], "0 < r_min <= r_max"),
-    (["--family-sweep", "max_overlap=-1,0"], "max_overlap must be >= 0"),
-    (["--family-sweep", "max_overlap=0,0"], "needs distinct values"),
-    (["--family-param", "max_overlap=0", "--family-sweep", "max_overlap=1,2"], "both set max_overlap"),
-    (["--family-param", "robot_radius=0.5", "--param", "robot_radius=0.6"], "give it once"),
-    (["--obstacles", "5", "--family-param", "obstacles=6"], "give one"),
-    (["--worlds-file", EXAMPLE, "--family-sweep", "max_overlap=0,1"], "leave out --family-sweep"),
-])
-def test_bad_family_flags_are_one_line_before_any_work(tmp_path, capsys, argv, expect):
-    out = tmp_path / "out"
-    status = cli.main(["--out", str(out), "--no-progress", *argv])
-    err = capsys.readouterr().err.strip()
-    assert status == 2 and len(err.splitlines()) == 1 and expect in err, err
-    assert not out.exists()
 
 
 def test_oracle_columns_spl_and_the_variants_paired(tmp_path, capsys):
