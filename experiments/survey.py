@@ -46,8 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--family-param", action="append", default=[], metavar="KEY=VALUE",
                    help=f"set a family parameter: {', '.join(FAMILY_KEYS)} (docs/reference.md)")
     p.add_argument("--family-sweep", action="append", default=[], metavar="KEY=V1,V2,...",
-                   help="sweep a family parameter (inf allowed); every point draws its own worlds, all points "
-                        "run in one batch; several --family-sweep flags make a grid")
+                   help="sweep a family parameter (inf allowed); each point's worlds are drawn for its values "
+                        "(world i from the same key at every point), all points run in one batch; several "
+                        "--family-sweep flags make a grid")
     p.add_argument("--seed", type=int, default=0,
                    help="world i is drawn from fold_in(key(seed), i); also seeds the bootstrap (default 0)")
     p.add_argument("--modes", default="orbital,reactive",
