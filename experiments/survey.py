@@ -11,6 +11,7 @@ import argparse
 import dataclasses
 import itertools
 import json
+import math
 import os
 import platform
 import re
@@ -600,6 +601,18 @@ def _params_line(plan: Plan) -> str:
             + (f"; swept: {', '.join(swept)}" if swept else ""))
 
 
+def _strict_json(value):
+    """`value` with its infinite or NaN numbers as the strings "inf", "-inf", "nan" (strict JSON has no
+    such numbers, and the default family's overlap bound is infinite)."""
+    if isinstance(value, dict):
+        return {k: _strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_strict_json(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value
+
+
 def _remove_stale(out: str, written: list[str]) -> None:
     """Remove the survey outputs of an earlier run in `out` that this run did not write (the plots of a
     run with --plots, rerun without it), so that the folder describes one run."""
@@ -631,7 +644,7 @@ def _survey(args, plan: Plan) -> int:
     summary["run"]["processes"] = jax.process_count()
     written = [os.path.join(args.out, name) for name in OUTPUTS]
     report.write_atomic(written[0], report.runs_rows(plan.configs, results, plan.world_ids))
-    report.write_atomic(written[1], json.dumps(summary, indent=1))
+    report.write_atomic(written[1], json.dumps(_strict_json(summary), indent=1, allow_nan=False))
     report.write_atomic(written[2], iter_dumps(plan.base, _failures(plan, results)))
     if args.plots:
         from orbital_jax import plotting

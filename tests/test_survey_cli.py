@@ -210,3 +210,12 @@ def test_oracle_columns_spl_and_the_variants_paired(tmp_path, capsys):
     assert cli.main(["--out", str(tmp_path / "b"), *flags, "--no-oracle"]) == 0
     assert "passable" not in report.read_csv(str(tmp_path / "b" / "runs.csv"))[0]
     assert "spl" not in json.loads((tmp_path / "b" / "summary.json").read_text())["configs"]["orbital"]
+
+
+def test_summary_is_strict_json_with_an_unbounded_family(tmp_path):
+    """The default family's overlap bound is infinite: summary.json writes it as "inf", not as the
+    Infinity that strict JSON readers refuse."""
+    _survey(tmp_path / "out", "--family-sweep", "max_overlap=0.5,inf", "--no-oracle")
+    text = (tmp_path / "out" / "summary.json").read_text()
+    summary = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in summary.json"))
+    assert summary["configs"]["orbital max_overlap=inf"]["family"]["max_overlap"] == "inf"
