@@ -189,6 +189,8 @@ def _configure(args) -> Plan:
     sweep = {key: [_param_value(key, v, "--sweep") for v in values.split(",")]
              for key, values in _assignments(args.sweep, "--sweep").items()}
     points = _family_points(args, set(overrides) | set(sweep))
+    if "robot_radius" in args.family_fixed:  # the run's robot: every output that records the run sees it
+        base = check_params(base.replace(robot_radius=args.family_fixed["robot_radius"]), where="--family-param")
     configs, groups, families = [], [], []
     for point, robot in points:  # every family point: its modes × sweep grid, on its own worlds
         first = len(configs)
@@ -219,13 +221,14 @@ def _configure(args) -> Plan:
 
 
 def _family_values(text: str, flag: str, key: str) -> list[float]:
+    """The numbers of a family flag's value (obstacle counts as ints where they are whole)."""
     values = []
     for v in text.split(","):
         try:
             values.append(float(v))
         except ValueError:
             raise UsageError(f"{flag} {key}={v}: not a number") from None
-    return values
+    return [int(v) if key == "obstacles" and float(v).is_integer() else v for v in values]
 
 
 def _family_points(args, param_keys: set) -> list[tuple[dict, float | None]]:
@@ -243,6 +246,7 @@ def _family_points(args, param_keys: set) -> list[tuple[dict, float | None]]:
         raise UsageError("robot_radius is set by the family and by --param or --sweep: give it once")
     args.family_fixed = {k: _family_values(v, "--family-param", k)[0] for k, v in fixed.items()}
     grid = {k: _family_values(v, "--family-sweep", k) for k, v in swept.items()}
+    args.family_grid = grid
     for key, values in grid.items():
         if len(set(values)) < len(values):
             raise UsageError(f"--family-sweep {key}: needs distinct values")
@@ -251,7 +255,7 @@ def _family_points(args, param_keys: set) -> list[tuple[dict, float | None]]:
     for point in points:
         every = {**args.family_fixed, **point}
         _check_family_point(args, every)
-        out.append((point, every.get("robot_radius")))
+        out.append((point, point.get("robot_radius")))  # a fixed one is the base params' (see _configure)
     return out
 
 
@@ -265,8 +269,8 @@ def _make_family(args, point: dict):
 
 def _check_family_point(args, values: dict) -> None:
     """A family point's values, checked (one error line) before any work."""
-    if "robot_radius" in values and not values["robot_radius"] >= 0:
-        raise UsageError(f"family parameter robot_radius must be >= 0, got {values['robot_radius']}")
+    if "robot_radius" in values and not 0 <= values["robot_radius"] < math.inf:
+        raise UsageError(f"family parameter robot_radius must be finite and >= 0, got {values['robot_radius']}")
     try:
         _make_family(args, values)
     except ValueError as error:
@@ -341,9 +345,10 @@ def _summary(plan: Plan, results, fig11_gain, args, wall) -> dict:
             "family": None if args.worlds_file else args.family,
             "worlds_file": args.worlds_file,
             "worlds": plan.num_worlds,
-            "obstacles": None if args.worlds_file else args.obstacles,
+            "obstacles": None if args.worlds_file or "obstacles" in args.family_grid else
+            int(args.family_fixed.get("obstacles", args.obstacles)),
             "family_params": None if args.worlds_file else args.family_fixed,
-            "family_sweep": None if args.worlds_file else _assignments(args.family_sweep, "--family-sweep"),
+            "family_sweep": None if args.worlds_file else args.family_grid,
             "seed": args.seed,
             "dtype": "float64" if args.x64 else "float32",
             "chunk": args.chunk,
@@ -393,7 +398,10 @@ def _fig11_gain(plan: Plan, args, dtype):
     from orbital_jax import scenarios, stack_worlds
     from orbital_jax.survey import make_configs, run, slicer
 
-    modes = [c.mode for c in plan.configs if not c.sweep]
+    from orbital_jax.worlds import FAMILY_PARAMS
+
+    # the fig. 11 world and the base params do not change along a sweep of the obstacle family alone
+    modes = [c.mode for c in plan.configs if all(k in FAMILY_PARAMS for k, _ in c.sweep)]
     if not {"orbital", "reactive"} <= set(modes):
         return None
     pair = make_configs(plan.base, ["orbital", "reactive"])

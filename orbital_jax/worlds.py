@@ -73,7 +73,7 @@ def make_family(name: str = "paper", **changes) -> Family:
     if unknown:
         raise ValueError(f"unknown family parameter {sorted(unknown)[0]!r}; known: {', '.join(FAMILY_PARAMS)}")
     f = Family(name, **{**_DEFAULTS[name], **changes})
-    if f.obstacles != int(f.obstacles) or f.obstacles < 1:
+    if not math.isfinite(f.obstacles) or f.obstacles != int(f.obstacles) or f.obstacles < 1:
         raise ValueError(f"obstacles must be a whole number of at least 1, got {f.obstacles}")
     if not 0 < f.r_min <= f.r_max < math.inf:
         raise ValueError(f"obstacle radii need 0 < r_min <= r_max, got r_min = {f.r_min}, r_max = {f.r_max}")

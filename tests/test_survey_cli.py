@@ -73,6 +73,8 @@ def test_each_configuration_runs_to_its_own_horizon(tmp_path):
     (["--sweep", "w_max=2,1000"], "w_max · t_max"),
     (["--worlds-file", EXAMPLE, "--sweep", "robot_radius=0.8,2.5"], "the start"),
     (["--family-param", "size=3"], "unknown family parameter 'size'"),
+    (["--family-param", "obstacles=inf"], "whole number"),
+    (["--family-param", "robot_radius=inf"], "robot_radius must be finite"),
     (["--family-param", "r_min=0.9"], "0 < r_min <= r_max"),
     (["--family-sweep", "max_overlap=-1,0"], "max_overlap must be >= 0"),
     (["--family-sweep", "max_overlap=0,0"], "needs distinct values"),
@@ -183,10 +185,13 @@ def test_a_family_sweep_point_equals_a_run_with_that_family_param(tmp_path):
     point = [{k: v for k, v in r.items() if k not in ("max_overlap", "robot_radius")} for r in rows
              if r["max_overlap"] == "0.5" and r["robot_radius"] == "0.6"]
     assert point == report.read_csv(str(tmp_path / "one" / "runs.csv"))
+    for name in ("summary.json", "failures.json"):  # the run's robot is recorded where a replay reads it
+        recorded = json.loads((tmp_path / "one" / name).read_text())
+        assert (recorded["run"] if name == "summary.json" else recorded)["params"]["robot_radius"] == 0.6
     summary = json.loads((tmp_path / "sweep" / "summary.json").read_text())
     config = summary["configs"]["orbital max_overlap=0.5 robot_radius=0.6"]
     assert config["family"]["max_overlap"] == 0.5 and config["params"]["robot_radius"] == 0.6
-    assert len(summary["paired"]) == 6 and summary["run"]["family_sweep"]["max_overlap"] == "0,0.5,inf"
+    assert len(summary["paired"]) == 6 and summary["run"]["family_sweep"]["max_overlap"] == [0.0, 0.5, "inf"]
     # the default family point is the plain family: the same worlds as a run without family flags
     assert cli.main(["--out", str(tmp_path / "plain"), *flags]) == 0
     default = [{k: v for k, v in r.items() if k not in ("max_overlap", "robot_radius")} for r in rows
