@@ -33,3 +33,17 @@ def check_out_dir(out: str, flag: str = "--out") -> None:
             pass
     except OSError as error:
         raise UsageError(f"{flag} {out}: cannot write into {existing} ({error.strerror})") from None
+
+
+def run_survey_quietly(argv: list[str]) -> None:
+    """`orbital-survey argv` in this process, its table discarded; RuntimeError if it fails (it has said
+    why on stderr)."""
+    import contextlib
+    import io
+
+    from experiments import survey
+
+    with contextlib.redirect_stdout(io.StringIO()):
+        status = survey.main(argv)
+    if status != 0:
+        raise RuntimeError(f"orbital-survey failed with status {status}")

@@ -11,13 +11,11 @@ stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import os
 import sys
 import tempfile
 
-from experiments._cli import Parser, UsageError
+from experiments._cli import Parser, UsageError, run_survey_quietly
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -117,13 +115,7 @@ def _around(world, index: int, half: float) -> tuple[float, float, float, float]
 
 def _run_survey(folder: str, worlds: int) -> None:
     """A small paper-family survey (orbital vs reactive) into `folder`, its table discarded."""
-    from experiments import survey
-
-    argv = ["--worlds", str(worlds), "--chunk", str(worlds), "--out", folder, "--no-progress"]
-    with contextlib.redirect_stdout(io.StringIO()):
-        status = survey.main(argv)
-    if status != 0:
-        raise RuntimeError(f"the survey run failed with status {status}")
+    run_survey_quietly(["--worlds", str(worlds), "--chunk", str(worlds), "--out", folder, "--no-progress"])
 
 
 def main(argv=None) -> int:

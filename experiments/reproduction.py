@@ -8,8 +8,6 @@ the terminal. Bad input gets one error line on stderr and exit status 2.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import io
 import json
 import math
 import os
@@ -17,7 +15,7 @@ import sys
 
 import numpy as np
 
-from experiments._cli import Parser, UsageError, check_out_dir
+from experiments._cli import Parser, UsageError, check_out_dir, run_survey_quietly
 
 OVERLAPS = "0,0.25,0.5,0.75,1,1.5,2,inf"
 ROBOT_RADII = "0.2,0.4,0.6,0.8,1"
@@ -47,16 +45,11 @@ def build_parser() -> argparse.ArgumentParser:
 def survey(args, study: str, flags: list[str], random_worlds: bool = True) -> dict:
     """Run `orbital-survey` with `flags` (and --worlds unless a world file gives them) into
     --out/<study>/, its table discarded; returns its summary."""
-    from experiments import survey as cli
-
     out = os.path.join(args.out, study)
     argv = ["--worlds", str(args.worlds)] * random_worlds + [*flags, "--out", out] + ["--no-progress"] * args.no_progress
     print("$ orbital-survey " + " ".join(argv), flush=True)
     if not args.plots_only:
-        with contextlib.redirect_stdout(io.StringIO()):
-            status = cli.main(argv)
-        if status != 0:
-            raise RuntimeError(f"orbital-survey failed with status {status}")
+        run_survey_quietly(argv)
     try:
         with open(os.path.join(out, "summary.json"), encoding="utf-8") as handle:
             return json.load(handle)
