@@ -40,20 +40,21 @@ def heading_vector(theta):
     return jnp.stack(trig.cos_sin(theta))
 
 
-def avoidance_law(rel, heading, rc, direction, params):
+def avoidance_law(rel, heading, rc, direction, params, k_p=None):
     """Eqs. 7–9: v = nominal speed, w = θ̇_d + K_p θ_e. Returns (v, w, θ_e).
 
     θ_d = atan2(ẏ_s, ẋ_s) (eq. 7) is not formed: θ_e = θ_d − θ wrapped to (−π, π] is the angle from the
     heading h = (cos θ, sin θ) (`heading_vector`) to the field f, atan2(h × f, h · f), and
     θ̇_d = (f × ḟ) / |f|², where ḟ is the derivative of f along ṗ = v h with R_c held fixed (`jax.jvp`,
     exact). One arctangent instead of three, and no sine or cosine beyond θ's. At f = 0 (the obstacle
-    centre) θ_d = 0 and θ̇_d = 0, as in `desired_heading`."""
+    centre) θ_d = 0 and θ̇_d = 0, as in `desired_heading`. `k_p` defaults to `params.k_p`."""
     f, f_dot = jax.jvp(lambda r: limit_cycle(r, rc, direction), (rel,), (params.speed * heading,))
     norm2 = f[0] * f[0] + f[1] * f[1]
     fx, fy = jnp.where(norm2 > 0, f[0], 1.0), jnp.where(norm2 > 0, f[1], 0.0)
     theta_e = trig.atan2(heading[0] * fy - heading[1] * fx, heading[0] * fx + heading[1] * fy)
     theta_d_dot = safe_divide(f[0] * f_dot[1] - f[1] * f_dot[0], norm2)
-    return params.speed, theta_d_dot + params.k_p * theta_e, theta_e
+    k_p = params.k_p if k_p is None else k_p
+    return params.speed, theta_d_dot + k_p * theta_e, theta_e
 
 
 def attraction_law(p, heading, target, params):

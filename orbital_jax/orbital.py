@@ -35,19 +35,24 @@ def direction_carries_over(same_obstacle, overlap, rule2_overlap):
     return jnp.where(rule2_overlap, same_obstacle | overlap, True)
 
 
-def limit_cycle_direction(y_o, was_avoiding, previous_direction, rule2, carried=True):
+def side_of(y_o):
+    """Algorithm 2 lines 8–13's fresh choice: clockwise when y_O ≥ 0, counter-clockwise when y_O < 0."""
+    return jnp.where(y_o >= 0, CLOCKWISE, COUNTER_CLOCKWISE)
+
+
+def limit_cycle_direction(fresh, was_avoiding, previous_direction, rule2, carried=True):
     """Algorithm 2 lines 8–13: keep the previous direction while avoidance stays active (Rule 2) and the
     cycle carries over to the new obstacle (`direction_carries_over`: always by default, even if the
-    avoided obstacle changes); otherwise clockwise when y_O ≥ 0, counter-clockwise when y_O < 0."""
-    fresh = jnp.where(y_o >= 0, CLOCKWISE, COUNTER_CLOCKWISE)
+    avoided obstacle changes); otherwise the `fresh` choice (`side_of(y_O)` in the paper)."""
     return jnp.where(rule2 & was_avoiding & carried, previous_direction, fresh)
 
 
-def limit_cycle_radius(x_o, r_infl, same_obstacle, previous_rc, params):
-    """Algorithm 2 lines 1–7. Attractive phase (x_O ≤ 0): R_c = R_I − ξ, with ξ = 0 when Rule 3 is off.
+def limit_cycle_radius(x_o, r_infl, same_obstacle, previous_rc, xi, params):
+    """Algorithm 2 lines 1–7. Attractive phase (x_O ≤ 0): R_c = R_I − ξ, with ξ = 0 when Rule 3 is off
+    (`xi` is `params.xi`, or its share with tangent orbits, see `simulate`).
     Repulsive phase: R_c grows by rc_growth·dt each period while the same obstacle is avoided. A cycle
     entered in the repulsive phase (fresh activation or a change of obstacle) restarts at the new
     obstacle's R_I − ξ even when the robot is farther out: our decision, argued in the README."""
-    rc_attract = r_infl - jnp.where(params.rule3, params.xi, 0.0)
+    rc_attract = r_infl - jnp.where(params.rule3, xi, 0.0)
     rc_repulse = jnp.where(same_obstacle, previous_rc + params.rc_growth * params.dt, rc_attract)
     return jnp.where(x_o <= 0, rc_attract, rc_repulse)

@@ -12,9 +12,9 @@ from .safe import safe_divide, safe_hypot
 from .types import Params, World
 
 
-def influence_radius(world: World, params: Params):
-    """R_I,i = R_R + R_O,i + margin (§II)."""
-    return params.robot_radius + world.obstacles[:, 2] + params.margin
+def influence_radius(world: World, params: Params, margin=None):
+    """R_I,i = R_R + R_O,i + margin (§II); `margin` (default `params.margin`) may be one per obstacle."""
+    return params.robot_radius + world.obstacles[:, 2] + (params.margin if margin is None else margin)
 
 
 def clearance_from(d_ro, world: World, params: Params):
@@ -28,7 +28,7 @@ def clearance(p, world: World, params: Params):
     return clearance_from(d_ro, world, params)
 
 
-def perceive(p, world: World, params: Params):
+def perceive(p, world: World, params: Params, margin=None):
     """Per-obstacle perceptions: d_ro, d_to, d_pro (to the line (l)), d_seg (to the segment [p, T])
     and r_infl. At p = T the line is undefined: d_pro falls back to d_ro and the segment is the point p.
     Written on x and y components separately, so that each quantity is one array over the obstacles."""
@@ -41,4 +41,4 @@ def perceive(p, world: World, params: Params):
     d_pro = safe_divide(jnp.abs(ux * ry - uy * rx), jnp.sqrt(length2), fallback=d_ro)
     lam = jnp.clip(safe_divide(rx * ux + ry * uy, length2), 0.0, 1.0)
     d_seg = safe_hypot(rx - lam * ux, ry - lam * uy)
-    return d_ro, d_to, d_pro, d_seg, influence_radius(world, params)
+    return d_ro, d_to, d_pro, d_seg, influence_radius(world, params, margin)

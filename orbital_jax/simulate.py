@@ -21,7 +21,8 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from . import control, orbital, perception, selection
+from . import control, orbital, perception, plus, selection
+from .safe import safe_divide
 from .metrics import fold_clearance, initial_metrics, outcome, update_metrics
 from .types import Outcome, Params, State, Trajectory, World
 
@@ -40,6 +41,7 @@ def init_state(world: World, params: Params) -> State:
         direction=zero,
         rc=zero,
         w_prev=zero,
+        geometry=plus.geometry(world, params),
         metrics=initial_metrics(world, params),
     )
 
@@ -55,13 +57,18 @@ def _period(state: State, world: World, params: Params):
     """The decisions and the next state of one period (docs/method.md steps 1–12), plus its record."""
     p, theta = state.pose[:2], state.pose[2]
 
-    d_ro, d_to, d_pro, d_seg, r_infl = perception.perceive(p, world, params)
+    geometry = state.geometry
+    margin = jnp.where(params.tangent_orbits, geometry.margin, params.margin)
+    d_ro, d_to, d_pro, d_seg, r_infl = perception.perceive(p, world, params, margin)
     # The safety check of the pose the robot stands on reuses D_RO (step 12 of method.md, moved here so
     # that no second pass over the obstacles is needed); a run stopping on collision halts right here.
     checked = fold_clearance(state.metrics, perception.clearance_from(d_ro, world, params), state.t)
     halt = params.stop_on_collision & checked.collided
     candidates = selection.constrained(d_ro, d_seg, r_infl, world.valid, params.orbital)
-    nearness = d_ro - jnp.where(params.rule1_edge, r_infl, 0.0)
+    # Tangent orbits scale Rule 3's offset ξ with each obstacle's margin, so that a narrowed orbit
+    # R_c = R_I − ξ stays outside R_R + R_O, and Rule 1 ranks by the distance to that orbit.
+    xi = jnp.where(params.tangent_orbits, params.xi * safe_divide(margin, params.margin), params.xi)
+    nearness = d_ro - jnp.where(params.rule1_edge, r_infl - jnp.where(params.tangent_orbits, xi, 0.0), 0.0)
     k, avoid = selection.rule1(candidates, nearness, d_pro, d_to)
     centre, r_infl_k = selection.pick(world.obstacles[:, :2], k), selection.pick(r_infl, k)
 
@@ -70,20 +77,28 @@ def _period(state: State, world: World, params: Params):
     previous = jnp.maximum(state.obstacle, 0)  # −1 (none) reads slot 0: only used while avoiding
     overlap = orbital.influences_overlap(centre, r_infl_k, selection.pick(world.obstacles[:, :2], previous),
                                          selection.pick(r_infl, previous))
-    carried = orbital.direction_carries_over(same_obstacle, overlap, params.rule2_overlap)
-    direction = orbital.limit_cycle_direction(y_o, state.avoiding, state.direction, params.rule2, carried)
-    rc = orbital.limit_cycle_radius(x_o, r_infl_k, same_obstacle, state.rc, params)
+    same_group = selection.pick(geometry.group, k) == selection.pick(geometry.group, previous)
+    carried = jnp.where(params.group_rule2, same_group,
+                        orbital.direction_carries_over(same_obstacle, overlap, params.rule2_overlap))
+    side = orbital.side_of(y_o)
+    fresh = jnp.where(params.lookahead, plus.lookahead_direction(p, world, geometry, k, params, side), side)
+    direction = orbital.limit_cycle_direction(fresh, state.avoiding, state.direction, params.rule2, carried)
+    rc = orbital.limit_cycle_radius(x_o, r_infl_k, same_obstacle, state.rc, selection.pick(xi, k), params)
 
     # One sine and cosine of θ per period: the barrier makes XLA compute them once; without it XLA copies
     # `trig.cos_sin` into every fusion that reads the heading (about 230 more element operations a period).
     heading = jax.lax.optimization_barrier(control.heading_vector(theta))
-    v_av, w_av, theta_e = control.avoidance_law(p - centre, heading, rc, direction, params)
+    # Safe tracking: a dead-beat heading loop (K_p dt ≤ 1 cannot overshoot the limit cycle's heading).
+    k_p = jnp.where(params.safe_tracking, jnp.minimum(params.k_p, 1.0 / params.dt), params.k_p)
+    v_av, w_av, theta_e = control.avoidance_law(p - centre, heading, rc, direction, params, k_p)
     v_at, w_at, v1 = control.attraction_law(p, heading, world.target, params)
-    # Step 9: the free attraction has no v bound; the constant-speed avoidance clips v and w separately.
+    # Step 9: the free attraction has no v bound; the constant-speed avoidance (and safe tracking, whose
+    # speed bound keeps the obstacles out) clips v and w separately.
     v_max = jnp.where(avoid | params.attraction_saturated, params.v_max, jnp.inf)
-    keep_ratio = jnp.logical_not(avoid & params.avoidance_constant_speed)
+    keep_ratio = jnp.logical_not(avoid & (params.avoidance_constant_speed | params.safe_tracking))
     v, w = control.saturate(jnp.where(avoid, v_av, v_at), jnp.where(avoid, w_av, w_at), v_max, params.w_max,
                             keep_ratio)
+    v = jnp.where(params.safe_tracking, plus.safe_speed(v, p, heading, world, params), v)
 
     dt = params.dt
     p_new = p + v * dt * heading
@@ -96,6 +111,7 @@ def _period(state: State, world: World, params: Params):
         direction=jnp.where(avoid, direction, zero),
         rc=jnp.where(avoid, rc, zero),
         w_prev=w,
+        geometry=geometry,
         metrics=update_metrics(checked, state, p_new, avoid, w, world, params),
     )
     record = Trajectory(

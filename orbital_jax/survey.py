@@ -27,6 +27,10 @@ from .simulate import finished, init_state, step
 from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, Outcome, Params, World, num_steps_for
 
 # Named configurations: Params overrides on top of the run's base params.
+# The mechanisms of orbital-plus (`plus`), each a switch; the plus modes turn all of them on.
+PLUS_MECHANISMS: tuple[str, ...] = ("tangent_orbits", "group_rule2", "lookahead", "safe_tracking")
+PLUS = {name: True for name in PLUS_MECHANISMS}
+
 MODES: dict[str, dict[str, bool]] = {
     "orbital": {"orbital": True},
     "reactive": {"orbital": False},
@@ -41,6 +45,8 @@ MODES: dict[str, dict[str, bool]] = {
     "reactive-free-attraction": {"orbital": False, "attraction_saturated": False},
     "orbital-constant-avoidance": {"orbital": True, "avoidance_constant_speed": True},
     "reactive-constant-avoidance": {"orbital": False, "avoidance_constant_speed": True},
+    "orbital-plus": {"orbital": True, **PLUS},
+    "reactive-plus": {"orbital": False, **PLUS},
 }
 
 # Params fields read when a world is built rather than while it runs: the default target radius of a world

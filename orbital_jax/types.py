@@ -50,6 +50,12 @@ class Params:
     attraction_saturated: Array = True  # the attraction law obeys v_max too; off: only its w is bounded (w_max)
     avoidance_constant_speed: Array = False  # avoidance clips v and w each to its bound instead of scaling both
     stop_on_collision: Array = False  # end the run at the first collision instead of going on
+    # The mechanisms of orbital-plus (docs/method.md, "Beyond the paper"), all off in the paper's modes.
+    tangent_orbits: Array = False  # margins reduced so the orbits of obstacles the robot can pass between are at most tangent
+    group_rule2: Array = False  # Rule 2 keeps the direction only across obstacles of one group (gaps narrower than the robot)
+    lookahead: Array = False  # a fresh direction goes round the group on the side of the shorter way to the target
+    safe_tracking: Array = False  # dead-beat heading gain, w-only bound while avoiding, speed that keeps every obstacle out
+    pass_clearance: Array = 0.1  # room beyond 2 R_R a gap needs for the robot to pass between two obstacles [m]
 
     def replace(self, **changes) -> "Params":
         unknown = set(changes) - set(PARAM_NAMES)
@@ -64,7 +70,8 @@ class Params:
 
 PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
 FLAG_NAMES: tuple[str, ...] = ("orbital", "rule2", "rule3", "rule1_edge", "rule2_overlap", "attraction_saturated",
-                               "avoidance_constant_speed", "stop_on_collision")
+                               "avoidance_constant_speed", "stop_on_collision", "tangent_orbits", "group_rule2",
+                               "lookahead", "safe_tracking")
 
 
 def num_steps_for(params: Params) -> int:
@@ -162,6 +169,15 @@ class Metrics:
 
 
 @_pytree
+class Geometry:
+    """What the orbital-plus mechanisms derive from a world once per run (`plus.geometry`); shapes are
+    one world's, batch axes follow them."""
+
+    group: Array  # (N,) int32, the group of each obstacle slot: the lowest slot index of its group
+    margin: Array  # (N,) the margin of each obstacle's circle of influence with tangent orbits [m]
+
+
+@_pytree
 class State:
     """Simulator state of one world between two control periods (docs/method.md); shapes are one
     world's, batch axes follow them (`simulate`)."""
@@ -173,6 +189,7 @@ class State:
     direction: Array  # +1 clockwise, −1 counter-clockwise, 0 if none
     rc: Array  # limit-cycle radius of the previous period [m], 0 if none
     w_prev: Array  # angular speed applied in the previous period [rad/s]
+    geometry: Geometry
     metrics: Metrics
 
 

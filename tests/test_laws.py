@@ -185,8 +185,8 @@ def test_obstacle_frame_eq12():
 
 def test_direction_choice_rule2():
     def d(y_o, was, prev, rule2):
-        return float(orbital.limit_cycle_direction(jnp.float32(y_o), jnp.bool_(was), jnp.float32(prev),
-                                                   jnp.bool_(rule2)))
+        return float(orbital.limit_cycle_direction(orbital.side_of(jnp.float32(y_o)), jnp.bool_(was),
+                                                   jnp.float32(prev), jnp.bool_(rule2)))
 
     for rule2 in (True, False):
         # a fresh activation decides from the side: y_O >= 0 clockwise, y_O < 0 counter-clockwise
@@ -224,7 +224,7 @@ def test_limit_cycle_radius_phases_rule3():
 
     def rc(x_o, same, prev, params=P):
         return float(orbital.limit_cycle_radius(jnp.float32(x_o), jnp.float32(r_infl), jnp.bool_(same),
-                                                jnp.float32(prev), params))
+                                                jnp.float32(prev), params.xi, params))
 
     xi, growth = float(P.xi), float(P.rc_growth)
     # attractive phase (x_O <= 0): R_I − ξ whatever the history; without Rule 3: R_I

@@ -1,0 +1,115 @@
+"""The mechanisms of the `orbital-plus` and `reactive-plus` modes (docs/method.md, "Beyond the paper").
+
+Each is a traced switch of `Params`, off in the paper-faithful modes:
+- `tangent_orbits`: neighbouring obstacles the robot can pass between get orbits at most tangent to each
+  other (their margin reduced); `geometry` computes the reduced margins once per world.
+- `group_rule2`: obstacles the robot cannot pass between (surface gap < 2 R_R + `pass_clearance`) form a
+  group (`geometry`); Rule 2 keeps the direction only across obstacles of one group.
+- `lookahead`: a fresh direction is the side of the whole group that gives the shorter way to the target,
+  through the tangent point of its outermost member on that side (`lookahead_direction`), instead of the
+  sign of y_O alone.
+- `safe_tracking`: a dead-beat heading gain, the bound on w alone during avoidance, and a speed no larger
+  than what keeps the next position outside every obstacle (`safe_speed`): the robot never enters an
+  obstacle, by construction of the Euler step.
+
+Per-obstacle arrays have the obstacle axis first and any batch axes after it (see `simulate`); pairwise
+arrays are (N, N, ...).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from . import selection
+from .control import CLOCKWISE, COUNTER_CLOCKWISE
+from .safe import safe_divide, safe_hypot
+from .types import Geometry, Params, World
+
+
+def _pairs(world: World):
+    """Centre distances and surface gaps of every pair of obstacles, and which pairs are two valid
+    different obstacles."""
+    x, y, r = world.obstacles[:, 0], world.obstacles[:, 1], world.obstacles[:, 2]
+    d = safe_hypot(x[:, None] - x[None], y[:, None] - y[None])
+    n = world.valid.shape[0]
+    eye = jnp.eye(n, dtype=bool).reshape((n, n) + (1,) * (world.valid.ndim - 1))
+    pair = world.valid[:, None] & world.valid[None] & ~eye
+    return d - r[:, None] - r[None], pair
+
+
+def geometry(world: World, params: Params) -> Geometry:
+    """The world's groups and orbit margins, computed once per run.
+
+    Two obstacles are *joined* when their surfaces are less than 2 R_R + pass_clearance apart: the robot
+    cannot pass between them. A group is a connected component of the joined pairs, labelled by its
+    lowest slot index (min-label propagation, N − 1 rounds at most, stopped when no label changes).
+    The margin of obstacle i is the paper's margin, reduced to half the room that the robot leaves in the
+    gap to each neighbour it can pass: min(margin, (gap_ij − 2 R_R) / 2), so the two circles of influence
+    (and the orbits inside them) are at most tangent."""
+    gap, pair = _pairs(world)
+    joined = pair & (gap < 2.0 * params.robot_radius + params.pass_clearance)
+    n = world.valid.shape[0]
+    index = jnp.broadcast_to(jnp.arange(n, dtype=jnp.int32).reshape((n,) + (1,) * (world.valid.ndim - 1)),
+                             world.valid.shape)
+
+    def spread(carry):
+        label, _, rounds = carry
+        neighbour = jnp.min(jnp.where(joined, label[None], n), axis=1)
+        new = jnp.minimum(label, neighbour)
+        return new, jnp.any(new != label), rounds + 1
+
+    label = jax.lax.while_loop(lambda c: c[1] & (c[2] < n), spread, (index, jnp.array(True), 0))[0]
+    room = jnp.where(pair & ~joined, 0.5 * (gap - 2.0 * params.robot_radius), jnp.inf)
+    return Geometry(group=label, margin=jnp.minimum(params.margin, jnp.min(room, axis=1)))
+
+
+def tangent_point_cost(p, target, centre, radius):
+    """Length of the way p → q → T past a disc (centre, radius) on each side, q the tangent point from p
+    (the way leaves the disc on its left, turning clockwise round it, or on its right); both the length
+    of the straight way when p lies inside the disc. Returns (cost passing left, cost passing right)."""
+    rx, ry = centre[0] - p[0], centre[1] - p[1]
+    d = safe_hypot(rx, ry)
+    outside = d > radius
+    reach = jnp.sqrt(jnp.where(outside, d * d - radius * radius, 0.0))  # |p − q|
+    # q = p + reach · R(±β) (rel / d), with cos β = reach / d and sin β = radius / d.
+    c, s = safe_divide(reach, d), safe_divide(radius, d)
+    ux, uy = safe_divide(rx, d), safe_divide(ry, d)
+
+    def cost(sign):  # sign +1: q on the left of the line of sight (turn counter-clockwise to it)
+        qx = p[0] + reach * (c * ux - sign * s * uy)
+        qy = p[1] + reach * (sign * s * ux + c * uy)
+        return reach + safe_hypot(target[0] - qx, target[1] - qy)
+
+    straight = safe_hypot(target[0] - p[0], target[1] - p[1])
+    return jnp.where(outside, cost(1.0), straight), jnp.where(outside, cost(-1.0), straight)
+
+
+def lookahead_direction(p, world: World, geom: Geometry, k, params: Params, tie):
+    """The direction round the group of obstacle k that gives the shorter way to the target (PELC*'s
+    comparison of both ways, with each way summarised by the tangent point of the group's outermost
+    member on that side): clockwise passes the group on the robot's left; `tie` where both are equal. Each member's disc is its
+    collision disc R_O + R_R; a way's cost is the longest of its members' (the outermost one decides)."""
+    members = world.valid & (geom.group == selection.pick(geom.group, k))
+    left, right = tangent_point_cost(p, world.target, (world.obstacles[:, 0], world.obstacles[:, 1]),
+                                     world.obstacles[:, 2] + params.robot_radius)
+    cost_left = jnp.max(jnp.where(members, left, -jnp.inf), axis=0)
+    cost_right = jnp.max(jnp.where(members, right, -jnp.inf), axis=0)
+    return jnp.where(cost_left < cost_right, CLOCKWISE, jnp.where(cost_right < cost_left, COUNTER_CLOCKWISE, tie))
+
+
+def safe_speed(v, p, heading, world: World, params: Params):
+    """Step 9b: |v| bounded so that the Euler step p + v dt h ends outside every obstacle disc inflated by
+    R_R (the step is a straight segment, so it then never crosses one): along the motion's ray, the first
+    entry into a disc lies at b − √(b² − (d² − ρ²)), b the projection of the centre on the ray."""
+    sign = jnp.where(v < 0, -1.0, 1.0)
+    rx, ry = world.obstacles[:, 0] - p[0], world.obstacles[:, 1] - p[1]
+    rho = world.obstacles[:, 2] + params.robot_radius
+    b = sign * (rx * heading[0] + ry * heading[1])
+    c = rx * rx + ry * ry - rho * rho  # > 0 outside the disc
+    disc = b * b - c
+    hits = world.valid & (b > 0) & (disc > 0) & (c > 0)
+    entry = b - jnp.sqrt(jnp.where(hits, disc, 0.0))
+    room = jnp.min(jnp.where(hits, entry, jnp.inf), axis=0) - params.pass_clearance * 0.25
+    v_safe = jnp.maximum(room, 0.0) / params.dt
+    return sign * jnp.minimum(jnp.abs(v), v_safe)
