@@ -21,7 +21,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from . import selection
+from . import selection, trig
 from .control import CLOCKWISE, COUNTER_CLOCKWISE
 from .safe import safe_divide, safe_hypot
 from .types import Geometry, Params, World
@@ -98,10 +98,14 @@ def lookahead_direction(p, world: World, geom: Geometry, k, params: Params, tie)
     return jnp.where(cost_left < cost_right, CLOCKWISE, jnp.where(cost_right < cost_left, COUNTER_CLOCKWISE, tie))
 
 
-def safe_speed(v, p, heading, world: World, params: Params):
+def safe_speed(v, w, p, heading, direction, world: World, params: Params):
     """Step 9b: |v| bounded so that the Euler step p + v dt h ends outside every obstacle disc inflated by
-    R_R (the step is a straight segment, so it then never crosses one): along the motion's ray, the first
-    entry into a disc lies at b − √(b² − (d² − ρ²)), b the projection of the centre on the ray."""
+    R_R, with `pass_clearance`/4 to spare (the step is a straight segment, so it then never crosses one):
+    along the motion's ray, the first entry into a disc lies at b − √(b² − (d² − ρ²)), b the projection
+    of the centre on the ray. Where the bound cuts the speed, the robot is *blocked*: its heading then
+    turns (dead-beat, within w_max) to the tangent of the blocking disc that keeps the disc on the side
+    `direction` circles (on the right for clockwise; when not avoiding, on the side it already lies), so
+    that it slides along the obstacle instead of standing still. Returns (v, w)."""
     sign = jnp.where(v < 0, -1.0, 1.0)
     rx, ry = world.obstacles[:, 0] - p[0], world.obstacles[:, 1] - p[1]
     rho = world.obstacles[:, 2] + params.robot_radius
@@ -109,7 +113,15 @@ def safe_speed(v, p, heading, world: World, params: Params):
     c = rx * rx + ry * ry - rho * rho  # > 0 outside the disc
     disc = b * b - c
     hits = world.valid & (b > 0) & (disc > 0) & (c > 0)
-    entry = b - jnp.sqrt(jnp.where(hits, disc, 0.0))
-    room = jnp.min(jnp.where(hits, entry, jnp.inf), axis=0) - params.pass_clearance * 0.25
-    v_safe = jnp.maximum(room, 0.0) / params.dt
-    return sign * jnp.minimum(jnp.abs(v), v_safe)
+    entry = jnp.where(hits, b - jnp.sqrt(jnp.where(hits, disc, 0.0)), jnp.inf)
+    first = jnp.min(entry, axis=0)
+    v_safe = jnp.maximum(first - 0.25 * params.pass_clearance, 0.0) / params.dt
+    blocked = jnp.abs(v) > v_safe
+    j = selection.first_index(entry == first)
+    ux, uy = selection.pick(rx, j), selection.pick(ry, j)  # toward the blocking centre (length irrelevant)
+    across = heading[0] * uy - heading[1] * ux  # > 0: the centre lies on the robot's left
+    side = jnp.where(direction != 0, direction, jnp.where(across < 0, CLOCKWISE, COUNTER_CLOCKWISE))
+    tx, ty = -side * uy, side * ux  # the tangent keeping the disc on the right (side +1) or left (−1)
+    turn = trig.atan2(heading[0] * ty - heading[1] * tx, heading[0] * tx + heading[1] * ty) / params.dt
+    w_slide = jnp.clip(turn, -params.w_max, params.w_max)
+    return sign * jnp.minimum(jnp.abs(v), v_safe), jnp.where(blocked, w_slide, w)

@@ -30,11 +30,17 @@ def rule1(candidates, nearness, d_pro, d_to):
     for key in (nearness, d_pro, d_to):
         key = jax.lax.stop_gradient(jnp.where(tie, key, inf))
         tie = tie & (key == jnp.min(key, axis=0))
-    n = candidates.shape[0]
-    index = jnp.arange(n, dtype=jnp.int32).reshape((n,) + (1,) * (candidates.ndim - 1))
-    k = jnp.min(jnp.where(tie, index, n), axis=0)
-    found = k < n
-    return jnp.where(found, k, 0), found
+    k = first_index(tie)
+    return k, jnp.any(candidates, axis=0)
+
+
+def first_index(mask):
+    """The lowest index along the obstacle axis where `mask` holds, for each world of the batch (0 where
+    it holds nowhere)."""
+    n = mask.shape[0]
+    index = jnp.arange(n, dtype=jnp.int32).reshape((n,) + (1,) * (mask.ndim - 1))
+    k = jnp.min(jnp.where(mask, index, n), axis=0)
+    return jnp.where(k < n, k, 0)
 
 
 def pick(values, k):

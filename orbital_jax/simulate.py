@@ -98,7 +98,8 @@ def _period(state: State, world: World, params: Params):
     keep_ratio = jnp.logical_not(avoid & (params.avoidance_constant_speed | params.safe_tracking))
     v, w = control.saturate(jnp.where(avoid, v_av, v_at), jnp.where(avoid, w_av, w_at), v_max, params.w_max,
                             keep_ratio)
-    v = jnp.where(params.safe_tracking, plus.safe_speed(v, p, heading, world, params), v)
+    v_safe, w_safe = plus.safe_speed(v, w, p, heading, jnp.where(avoid, direction, 0.0), world, params)
+    v, w = jnp.where(params.safe_tracking, v_safe, v), jnp.where(params.safe_tracking, w_safe, w)
 
     dt = params.dt
     p_new = p + v * dt * heading
