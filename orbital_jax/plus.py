@@ -98,6 +98,34 @@ def lookahead_direction(p, world: World, geom: Geometry, k, params: Params, tie)
     return jnp.where(cost_left < cost_right, CLOCKWISE, jnp.where(cost_right < cost_left, COUNTER_CLOCKWISE, tie))
 
 
+def members(world: World, geom: Geometry, k, exclude_k: bool = False):
+    """The (N, ...) mask of the valid obstacles of k's group, k itself left out with `exclude_k`."""
+    same = world.valid & (geom.group == selection.pick(geom.group, k))
+    if not exclude_k:
+        return same
+    index = jnp.arange(world.valid.shape[0]).reshape((-1,) + (1,) * (world.valid.ndim - 1))
+    return same & (index != k)
+
+
+def outermost_cycle(p, world: World, geom: Geometry, k, direction, rc):
+    """The member of k's group, among k and those whose attractive-phase orbit (radius `rc`, per
+    obstacle) holds p, whose limit-cycle field at p turns farthest outward: farthest counter-clockwise
+    from k's field when circling clockwise (the group on the robot's right), farthest clockwise when
+    circling counter-clockwise. Angles are compared by a monotone pseudo-angle (no arctangent)."""
+    rx, ry = p[0] - world.obstacles[:, 0], p[1] - world.obstacles[:, 1]
+    s = rc * rc - rx * rx - ry * ry
+    fx, fy = direction * ry + rx * s, -direction * rx + ry * s  # eqs. 5–6 for every obstacle
+    gx, gy = selection.pick(fx, k), selection.pick(fy, k)
+    cross, dot = gx * fy - gy * fx, gx * fx + gy * fy
+    # Pseudo-angle of f from k's field, increasing with the angle over (−π, π]: sign(cross)(1 − cos).
+    cosine = safe_divide(dot, safe_hypot(gx, gy) * safe_hypot(fx, fy), 1.0)
+    turn = jnp.where(cross < 0, -1.0, 1.0) * (1.0 - cosine)
+    index = jnp.arange(world.valid.shape[0]).reshape((-1,) + (1,) * (world.valid.ndim - 1))
+    members = world.valid & (geom.group == selection.pick(geom.group, k)) & ((s >= 0) | (index == k))
+    score = jnp.where(members, direction * turn, -jnp.inf)
+    return selection.first_index(score == jnp.max(score, axis=0))
+
+
 def safe_speed(v, w, p, heading, direction, world: World, params: Params):
     """Step 9b: |v| bounded so that the Euler step p + v dt h ends outside every obstacle disc inflated by
     R_R, with `pass_clearance`/4 to spare (the step is a straight segment, so it then never crosses one):

@@ -83,6 +83,17 @@ def _period(state: State, world: World, params: Params):
     side = orbital.side_of(y_o)
     fresh = jnp.where(params.lookahead, plus.lookahead_direction(p, world, geometry, k, params, side), side)
     direction = orbital.limit_cycle_direction(fresh, state.avoiding, state.direction, params.rule2, carried)
+    # The outermost cycle: inside the lens of two orbits of one group, follow the member whose cycle turns
+    # outward most (the next arc of the group's boundary in this direction), not the nearest one.
+    rc_attract = r_infl - jnp.where(params.rule3, xi, 0.0)
+    k = jnp.where(params.outermost_cycle, plus.outermost_cycle(p, world, geometry, k, direction, rc_attract), k)
+    centre, r_infl_k = selection.pick(world.obstacles[:, :2], k), selection.pick(r_infl, k)
+    x_o = orbital.obstacle_frame(p, centre, world.target)[0]
+    # The group's phase: past k (x_O > 0), the cycle opens only once no other member of its group
+    # constrains the way to the target; until then the robot stays on the orbit (attractive phase).
+    blocked = jnp.any(plus.members(world, geometry, k, exclude_k=True) & (d_seg <= r_infl), axis=0)
+    x_o = jnp.where(params.group_phase & blocked, jnp.minimum(x_o, 0.0), x_o)
+    same_obstacle = state.avoiding & (state.obstacle == k)
     rc = orbital.limit_cycle_radius(x_o, r_infl_k, same_obstacle, state.rc, selection.pick(xi, k), params)
 
     # One sine and cosine of θ per period: the barrier makes XLA compute them once; without it XLA copies
