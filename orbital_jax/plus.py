@@ -107,6 +107,13 @@ def members(world: World, geom: Geometry, k, exclude_k: bool = False):
     return same & (index != k)
 
 
+def not_passed(p, world: World):
+    """(N, ...) whether the robot has not passed each obstacle yet: x_O ≤ 0 in its eq. 12 frame, i.e.
+    (p − c) · (T − c) ≤ 0."""
+    cx, cy = world.obstacles[:, 0], world.obstacles[:, 1]
+    return (p[0] - cx) * (world.target[0] - cx) + (p[1] - cy) * (world.target[1] - cy) <= 0
+
+
 def outermost_cycle(p, world: World, geom: Geometry, k, direction, rc):
     """The member of k's group, among k and those whose attractive-phase orbit (radius `rc`, per
     obstacle) holds p, whose limit-cycle field at p turns farthest outward: farthest counter-clockwise

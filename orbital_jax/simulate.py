@@ -89,9 +89,11 @@ def _period(state: State, world: World, params: Params):
     k = jnp.where(params.outermost_cycle, plus.outermost_cycle(p, world, geometry, k, direction, rc_attract), k)
     centre, r_infl_k = selection.pick(world.obstacles[:, :2], k), selection.pick(r_infl, k)
     x_o = orbital.obstacle_frame(p, centre, world.target)[0]
-    # The group's phase: past k (x_O > 0), the cycle opens only once no other member of its group
-    # constrains the way to the target; until then the robot stays on the orbit (attractive phase).
-    blocked = jnp.any(plus.members(world, geometry, k, exclude_k=True) & (d_seg <= r_infl), axis=0)
+    # The group's phase: past k (x_O > 0), the cycle opens only once no other member of its group that
+    # the robot has not passed yet constrains the way to the target; until then the robot stays on the
+    # orbit (attractive phase).
+    blocked = jnp.any(plus.members(world, geometry, k, exclude_k=True) & (d_seg <= r_infl)
+                      & plus.not_passed(p, world), axis=0)
     x_o = jnp.where(params.group_phase & blocked, jnp.minimum(x_o, 0.0), x_o)
     same_obstacle = state.avoiding & (state.obstacle == k)
     rc = orbital.limit_cycle_radius(x_o, r_infl_k, same_obstacle, state.rc, selection.pick(xi, k), params)
