@@ -99,8 +99,9 @@ def wrap(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 
 
-def perceive(p, world_obstacle, target, params: Params) -> Perception:
-    """Step 1 (fig. 1): D_RO, D_TO, D_PRO, distance to the segment [p, T], R_I = R_R + R_O + margin."""
+def perceive(p, world_obstacle, target, params: Params, margin: float | None = None) -> Perception:
+    """Step 1 (fig. 1): D_RO, D_TO, D_PRO, distance to the segment [p, T], R_I = R_R + R_O + margin
+    (`margin` defaults to params.margin; tangent orbits give each obstacle its own)."""
     (px, py), (cx, cy, ro), (tx, ty) = p, world_obstacle, target
     d_ro = math.hypot(px - cx, py - cy)
     d_to = math.hypot(tx - cx, ty - cy)
@@ -112,7 +113,7 @@ def perceive(p, world_obstacle, target, params: Params) -> Perception:
         d_pro = abs(ux * (cy - py) - uy * (cx - px)) / length
         lam = min(max(((cx - px) * ux + (cy - py) * uy) / (ux * ux + uy * uy), 0.0), 1.0)
     d_seg = math.hypot(px + lam * ux - cx, py + lam * uy - cy)
-    r_infl = params.robot_radius + ro + params.margin
+    r_infl = params.robot_radius + ro + (params.margin if margin is None else margin)
     return Perception(d_ro, d_to, d_pro, d_seg, r_infl)
 
 
@@ -122,14 +123,17 @@ def constrained(perception: Perception, params: Params) -> bool:
     return distance <= perception.r_infl
 
 
-def rule1(candidates: dict[int, Perception], params: Params) -> int:
-    """Step 3, Rule 1: smallest D_RO (minus R_I with rule1_edge); exact ties: smallest D_PRO, then
-    smallest D_TO, then lowest index."""
+def rule1(candidates: dict[int, Perception], params: Params, xi: dict[int, float] | None = None) -> int:
+    """Step 3, Rule 1: smallest D_RO (minus R_I with rule1_edge, plus ξ_i with tangent orbits: the
+    distance to the orbit); exact ties: smallest D_PRO, then smallest D_TO, then lowest index."""
 
-    def nearness(c: Perception) -> float:
-        return c.d_ro - c.r_infl if params.rule1_edge else c.d_ro
+    def nearness(i: int) -> float:
+        c = candidates[i]
+        if not params.rule1_edge:
+            return c.d_ro
+        return c.d_ro - (c.r_infl - xi[i]) if params.tangent_orbits else c.d_ro - c.r_infl
 
-    return min(candidates, key=lambda i: (nearness(candidates[i]), candidates[i].d_pro, candidates[i].d_to, i))
+    return min(candidates, key=lambda i: (nearness(i), candidates[i].d_pro, candidates[i].d_to, i))
 
 
 def obstacle_frame(p, centre, target) -> tuple[float, float]:
@@ -149,17 +153,11 @@ def influences_overlap(a, b, params: Params) -> bool:
     return math.hypot(a[0] - b[0], a[1] - b[1]) < r_a + r_b
 
 
-def limit_direction(y_o: float, state: State, params: Params, carried: bool = True) -> int:
-    """Step 5, Algorithm 2 lines 8-13 and Rule 2: keep the previous direction while avoiding (and, with
-    rule2_overlap, `carried`: same obstacle or overlapping circles of influence), else +1 (CW) iff y_O ≥ 0."""
-    if params.rule2 and state.avoiding and (carried or not params.rule2_overlap):
-        return state.direction
-    return 1 if y_o >= 0.0 else -1
-
-
-def limit_radius(k: int, x_o: float, perception: Perception, state: State, params: Params) -> float:
-    """Step 6, Algorithm 2 lines 1-7 and Rule 3: R_c = R_I − ξ (attractive), growing R_c (repulsive)."""
-    rc_attract = perception.r_infl - (params.xi if params.rule3 else 0.0)
+def limit_radius(k: int, x_o: float, perception: Perception, state: State, params: Params,
+                 xi: float | None = None) -> float:
+    """Step 6, Algorithm 2 lines 1-7 and Rule 3: R_c = R_I − ξ (attractive), growing R_c (repulsive);
+    `xi` defaults to params.xi (tangent orbits scale it per obstacle)."""
+    rc_attract = perception.r_infl - ((params.xi if xi is None else xi) if params.rule3 else 0.0)
     if x_o <= 0.0:
         return rc_attract
     if state.avoiding and state.obstacle == k:
@@ -186,8 +184,8 @@ def heading_rate(xs: float, ys: float, rc: float, direction: int, theta: float, 
     return (fx * dfy - fy * dfx) / norm2
 
 
-def avoidance_law(p, theta: float, centre, rc: float, direction: int, params: Params):
-    """Step 7, eqs. 7-11: v = speed, w = θ̇_d + K_p θ_e; returns (v, w, θ_e)."""
+def avoidance_law(p, theta: float, centre, rc: float, direction: int, params: Params, k_p: float | None = None):
+    """Step 7, eqs. 7-11: v = speed, w = θ̇_d + K_p θ_e (`k_p` defaults to params.k_p); returns (v, w, θ_e)."""
     xs, ys = p[0] - centre[0], p[1] - centre[1]
     fx, fy = limit_cycle(xs, ys, rc, direction)
     if fx * fx + fy * fy == 0.0:
@@ -196,7 +194,7 @@ def avoidance_law(p, theta: float, centre, rc: float, direction: int, params: Pa
         theta_d = math.atan2(fy, fx)
         theta_d_dot = heading_rate(xs, ys, rc, direction, theta, params.speed)
     theta_e = wrap(theta_d - theta)
-    return params.speed, theta_d_dot + params.k_p * theta_e, theta_e
+    return params.speed, theta_d_dot + (params.k_p if k_p is None else k_p) * theta_e, theta_e
 
 
 def attraction_law(p, theta: float, target, params: Params):
@@ -221,6 +219,113 @@ def saturate(v: float, w: float, v_max: float, w_max: float, keep_ratio: bool = 
     return scale * v, scale * w
 
 
+# ---------------------------------------------------------------------------------------------------------
+# Beyond the paper: the orbital-plus mechanisms (docs/method.md, "Beyond the paper"; orbital_jax/plus.py)
+
+
+class Geometry(NamedTuple):
+    """Groups (lowest slot index of each obstacle's group) and tangent-orbit margins, by slot index."""
+
+    group: dict[int, int]
+    margin: dict[int, float]
+
+
+def geometry(scene: Scene, params: Params) -> Geometry:
+    """Obstacles closer than 2 R_R + pass_clearance surface to surface are joined (the robot cannot pass
+    between them); a group is a connected component of joined pairs. The margin of obstacle i is
+    min(margin, (gap_ij − 2 R_R) / 2) over the neighbours j it is not joined to."""
+    obstacles = {i: (cx, cy, ro) for i, cx, cy, ro in scene.obstacles}
+    gap = {(i, j): math.hypot(a[0] - b[0], a[1] - b[1]) - a[2] - b[2]
+           for i, a in obstacles.items() for j, b in obstacles.items() if i != j}
+    joined = {pair for pair, g in gap.items() if g < 2.0 * params.robot_radius + params.pass_clearance}
+    group = {}
+    for i in sorted(obstacles):  # a search from each unlabelled obstacle, in slot order: its label is the lowest
+        if i in group:
+            continue
+        todo = [i]
+        while todo:
+            a = todo.pop()
+            if a not in group:
+                group[a] = i
+                todo += [b for b in obstacles if (a, b) in joined]
+    margin = {i: min([params.margin] + [0.5 * (g - 2.0 * params.robot_radius)
+                                        for (a, b), g in gap.items() if a == i and (a, b) not in joined])
+              for i in obstacles}
+    return Geometry(group, margin)
+
+
+def lookahead_direction(p, scene: Scene, geom: Geometry, k: int, params: Params, tie: int) -> int:
+    """The side of k's group with the shorter way p → q → T, q the tangent point from p on a member's disc
+    R_O + R_R, the longest such way on each side standing for that side: +1 (clockwise) passes the group
+    on the robot's left. `tie` when both are equal; inside a disc both ways are the straight one."""
+    tx, ty = scene.target
+    costs = {1: -math.inf, -1: -math.inf}
+    for i, cx, cy, ro in scene.obstacles:
+        if geom.group[i] != geom.group[k]:
+            continue
+        radius, d = ro + params.robot_radius, math.hypot(cx - p[0], cy - p[1])
+        for sign in (1, -1):
+            if d > radius:
+                reach, beta = math.sqrt(d * d - radius * radius), sign * math.asin(radius / d)
+                bearing = math.atan2(cy - p[1], cx - p[0]) + beta
+                q = (p[0] + reach * math.cos(bearing), p[1] + reach * math.sin(bearing))
+                cost = reach + math.hypot(tx - q[0], ty - q[1])
+            else:
+                cost = math.hypot(tx - p[0], ty - p[1])
+            costs[sign] = max(costs[sign], cost)
+    if costs[1] == costs[-1]:
+        return tie
+    return 1 if costs[1] < costs[-1] else -1
+
+
+def outermost_cycle(p, scene: Scene, geom: Geometry, k: int, direction: int, rc: dict[int, float]) -> int:
+    """Among k and the members of its group whose attractive orbit (radius rc[i]) holds p, the one whose
+    limit-cycle field (eqs. 5-6) at p turns farthest counter-clockwise from k's (clockwise circling; the
+    farthest clockwise when circling counter-clockwise); ties to the lowest index."""
+    fields = {i: limit_cycle(p[0] - cx, p[1] - cy, rc[i], direction) for i, cx, cy, _ in scene.obstacles}
+    inside = {i for i, cx, cy, _ in scene.obstacles if math.hypot(p[0] - cx, p[1] - cy) <= rc[i]}
+    gx, gy = fields[k]
+    best, best_turn = k, 0.0
+    for i in sorted(fields):
+        if geom.group[i] != geom.group[k] or (i not in inside and i != k):
+            continue
+        fx, fy = fields[i]
+        turn = direction * math.atan2(gx * fy - gy * fx, gx * fx + gy * fy)
+        if turn > best_turn or (turn == best_turn and i < best):
+            best, best_turn = i, turn
+    return best
+
+
+def not_passed(p, obstacle, target) -> bool:
+    """x_O ≤ 0 in the obstacle's eq. 12 frame: (p − c) · (T − c) ≤ 0."""
+    cx, cy = obstacle[0], obstacle[1]
+    return (p[0] - cx) * (target[0] - cx) + (p[1] - cy) * (target[1] - cy) <= 0.0
+
+
+def safe_speed(v: float, w: float, p, theta: float, direction: int, scene: Scene, params: Params):
+    """Step 9b: |v| ≤ (first entry of the motion's ray into a disc R_O + R_R, less pass_clearance/4) / dt;
+    where that cuts the speed, w turns the heading (dead-beat, within w_max) to the blocking disc's
+    tangent that keeps it on the right (direction +1, or not avoiding with the disc on the right) or on
+    the left. Returns (v, w)."""
+    sign = -1.0 if v < 0 else 1.0
+    hx, hy = math.cos(theta), math.sin(theta)
+    first, blocking = math.inf, None
+    for _, cx, cy, ro in scene.obstacles:
+        rx, ry = cx - p[0], cy - p[1]
+        b = sign * (rx * hx + ry * hy)
+        c = rx * rx + ry * ry - (ro + params.robot_radius) ** 2
+        if b > 0 and c > 0 and b * b - c > 0 and b - math.sqrt(b * b - c) < first:
+            first, blocking = b - math.sqrt(b * b - c), (rx, ry)
+    v_safe = max(first - 0.25 * params.pass_clearance, 0.0) / params.dt
+    if abs(v) <= v_safe:
+        return v, w
+    ux, uy = blocking
+    side = direction if direction != 0 else (1 if hx * uy - hy * ux < 0 else -1)
+    tx, ty = -side * uy, side * ux
+    turn = math.atan2(hx * ty - hy * tx, hx * tx + hy * ty) / params.dt
+    return sign * v_safe, min(max(turn, -params.w_max), params.w_max)
+
+
 def clearance(p, scene: Scene, params: Params) -> float:
     """Step 12 (docs/method.md): min over valid obstacles of |p − c_i| − R_R − R_O,i (+inf with none)."""
     return min((math.hypot(p[0] - cx, p[1] - cy) - params.robot_radius - ro
@@ -242,37 +347,58 @@ def finished(state: State, params: Params) -> bool:
     return state.reached or state.t >= n_max or (params.stop_on_collision and state.collided)
 
 
-def period(state: State, scene: Scene, params: Params) -> tuple[State, Record]:
-    """One control period (method.md steps 1-12): the new state and what the period decided."""
+def period(state: State, scene: Scene, params: Params, geom: Geometry | None = None) -> tuple[State, Record]:
+    """One control period (method.md steps 1-12): the new state and what the period decided. `geom`
+    (the world's `geometry`) is computed when not given."""
+    geom = geometry(scene, params) if geom is None else geom
     x, y, theta = state.pose
     p, target = (x, y), scene.target
     v_at, w_at, v1 = attraction_law(p, theta, target, params)  # step 8 (V1 is recorded in every period)
     if finished(state, params):
         return state, Record(False, -1, 0, 0.0, v1, 0.0, 0.0, 0.0)
-    # Steps 1-2: perceptions and Algorithm 1.
+    # Steps 1-2: perceptions and Algorithm 1 (tangent orbits: each obstacle's own margin and ξ share).
     obstacles = {i: (cx, cy, ro) for i, cx, cy, ro in scene.obstacles}
-    candidates = {}
-    for i, obstacle in obstacles.items():
-        perception = perceive(p, obstacle, target, params)
-        if constrained(perception, params):
-            candidates[i] = perception
+    margin = {i: geom.margin[i] if params.tangent_orbits else params.margin for i in obstacles}
+    xi = {i: (params.xi * margin[i] / params.margin if params.margin != 0 else 0.0) if params.tangent_orbits
+          else params.xi for i in obstacles}
+    perceptions = {i: perceive(p, obstacle, target, params, margin[i]) for i, obstacle in obstacles.items()}
+    candidates = {i: c for i, c in perceptions.items() if constrained(c, params)}
     avoid = bool(candidates)
     if avoid:
-        k = rule1(candidates, params)  # step 3
-        centre = obstacles[k][:2]
-        x_o, y_o = obstacle_frame(p, centre, target)  # step 4
-        # Step 5: the previous cycle carries over to k if k is the same obstacle or their circles overlap.
+        k = rule1(candidates, params, xi)  # step 3
+        x_o, y_o = obstacle_frame(p, obstacles[k][:2], target)  # step 4
+        # Step 5: the previous cycle carries over to k if k is the same obstacle or their circles overlap
+        # (rule2_overlap), or if they are of one group (group_rule2).
         previous = obstacles.get(state.obstacle)  # None when no obstacle was avoided (−1)
-        carried = state.obstacle == k or (previous is not None and influences_overlap(obstacles[k], previous, params))
-        direction = limit_direction(y_o, state, params, carried)
-        rc = limit_radius(k, x_o, candidates[k], state, params)  # step 6
-        v, w, theta_e = avoidance_law(p, theta, centre, rc, direction, params)  # step 7
+        if params.group_rule2:
+            carried = state.obstacle in obstacles and geom.group[state.obstacle] == geom.group[k]
+        else:
+            carried = (state.obstacle == k or not params.rule2_overlap
+                       or (previous is not None and influences_overlap(obstacles[k], previous, params)))
+        side = 1 if y_o >= 0.0 else -1
+        fresh = lookahead_direction(p, scene, geom, k, params, side) if params.lookahead else side
+        direction = state.direction if params.rule2 and state.avoiding and carried else fresh
+        if params.outermost_cycle:
+            rc_attract = {i: c.r_infl - (xi[i] if params.rule3 else 0.0) for i, c in perceptions.items()}
+            k = outermost_cycle(p, scene, geom, k, direction, rc_attract)
+            x_o = obstacle_frame(p, obstacles[k][:2], target)[0]
+        if params.group_phase and any(
+                geom.group[i] == geom.group[k] and i != k and c.d_seg <= c.r_infl
+                and not_passed(p, obstacles[i], target) for i, c in perceptions.items()):
+            x_o = min(x_o, 0.0)  # another member of the group still bars the way: stay on the orbit
+        rc = limit_radius(k, x_o, perceptions[k], state, params, xi[k])  # step 6
+        k_p = min(params.k_p, 1.0 / params.dt) if params.safe_tracking else params.k_p
+        v, w, theta_e = avoidance_law(p, theta, obstacles[k][:2], rc, direction, params, k_p)  # step 7
         v2 = 0.5 * theta_e * theta_e
     else:
         k, direction, rc, v, w, v2 = -1, 0, 0.0, v_at, w_at, 0.0
-    # Step 9: no v bound on a free attraction; v and w clipped separately by a constant-speed avoidance.
+    # Step 9: no v bound on a free attraction; v and w clipped separately by a constant-speed avoidance
+    # or with safe tracking, whose speed bound (step 9b) keeps the obstacles out.
     v_max = params.v_max if avoid or params.attraction_saturated else math.inf
-    v, w = saturate(v, w, v_max, params.w_max, keep_ratio=not (avoid and params.avoidance_constant_speed))
+    separately = avoid and (params.avoidance_constant_speed or params.safe_tracking)
+    v, w = saturate(v, w, v_max, params.w_max, keep_ratio=not separately)
+    if params.safe_tracking:
+        v, w = safe_speed(v, w, p, theta, direction, scene, params)
     # Step 10: unicycle, explicit Euler.
     new_p = (x + v * math.cos(theta) * params.dt, y + v * math.sin(theta) * params.dt)
     t_new = state.t + 1
@@ -339,12 +465,12 @@ def rollout(world: World, params: Params = Params(), num_steps: int | None = Non
     """
     n = num_steps_for(params) if num_steps is None else int(num_steps)
     scene, params = read_world(world), read_params(params)
-    state = initial_state(scene, params)
+    state, geom = initial_state(scene, params), geometry(scene, params)
     poses, alive, records = [], [], []
     for _ in range(n):
         poses.append(state.pose)
         alive.append(not finished(state, params))
-        state, row = period(state, scene, params)
+        state, row = period(state, scene, params, geom)
         records.append(row)
     result = outcome(state, scene, params)
     if not record:
