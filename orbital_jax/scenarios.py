@@ -85,3 +85,27 @@ def fig11(params: Params = Params()) -> World:
 
 
 SCENARIOS = {"fig3": fig3, "fig7": fig7, "fig8": fig8, "fig9": fig9, "fig11": fig11}
+
+
+def deep_u(params: Params = Params()) -> World:
+    """The U that traps the paper's mode (our first reading of fig. 8, README): nine touching obstacles of
+    0.8 m, five across the way at x = 14 and two more on each arm (x = 12.4 and 10.8), the U opening
+    toward the robot at (5, 20); the target (20, 20) lies behind its bottom. No gap of the U lets the
+    robot through: it has to come out of the U and go round an arm."""
+    bottom = [[14.0, 20.0 + y, _R] for y in (-3.2, -1.6, 0.0, 1.6, 3.2)]
+    arms = [[x, 20.0 + y, _R] for x in (12.4, 10.8) for y in (-3.2, 3.2)]
+    return make_world([5.0, 20.0], [20.0, 20.0], bottom + arms, params=params)
+
+
+def wall_gap(params: Params = Params()) -> World:
+    """A wall of touching obstacles of 0.8 m across the way at x = 12, from y = 15.2 to 29.6 (ten), and one
+    more at y = 10.4 that leaves a gap of 3.2 m between surfaces near the wall's lower end; the robot
+    starts at (5, 20.5) and the target is at (20, 20). The short way is through the gap, the long way is
+    over the top of the wall."""
+    wall = [[12.0, y, _R] for y in [10.4] + [15.2 + 1.6 * i for i in range(10)]]
+    return make_world([5.0, 20.5], [20.0, 20.0], wall, params=params)
+
+
+# The hand-made traps of orbital-plus (docs/method.md, "Beyond the paper"): the deep U traps the paper's
+# modes, the wall sends them the long way round, the notch pair needs Rule 2 (fig. 7).
+TRAPS = {"deep-u": deep_u, "notch": fig7, "wall-gap": wall_gap}

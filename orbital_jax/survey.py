@@ -48,6 +48,9 @@ MODES: dict[str, dict[str, bool]] = {
     "reactive-constant-avoidance": {"orbital": False, "avoidance_constant_speed": True},
     "orbital-plus": {"orbital": True, **PLUS},
     "reactive-plus": {"orbital": False, **PLUS},
+    # The ablations of orbital-plus: one mechanism off in turn (paired with the same reactive-plus one).
+    **{f"{activation}-plus-no-{name.replace('_', '-')}": {"orbital": activation == "orbital", **PLUS, name: False}
+       for name in PLUS_MECHANISMS for activation in ("orbital", "reactive")},
 }
 
 # Params fields read when a world is built rather than while it runs: the default target radius of a world

@@ -11,6 +11,7 @@ import pytest
 
 import orbital_jax as oj
 from orbital_jax import scenarios
+from orbital_jax.survey import MODES
 from outputs import badly_formed
 
 P = oj.Params()
@@ -83,3 +84,47 @@ def test_every_scenario_output_is_finite(outcomes, label):
         assert out.steps > 0
         # a run that did not reach the target used all its periods
         assert out.reached or out.steps == N
+
+
+# ---------------------------------------------------------------------------------------------------------
+# The hand-made traps (scenarios.TRAPS) under orbital-plus (docs/method.md, "Beyond the paper"), in the
+# compiled program above (the traps padded to the figure worlds' slot count).
+
+TRAP_MODES = ("orbital", "reactive", "orbital-plus", "reactive-plus")
+
+
+@pytest.fixture(scope="module")
+def traps():
+    """{mode: {trap: Outcome}} for the TRAP_MODES."""
+    slots = max(make().num_slots for make in scenarios.SCENARIOS.values())
+    batch = oj.stack_worlds([make() for make in scenarios.TRAPS.values()], num_slots=slots)
+    result = {}
+    for mode in TRAP_MODES:
+        out = jax.tree.map(np.asarray, _run(batch, P.replace(**MODES[mode])))
+        result[mode] = {name: jax.tree.map(lambda x, i=i: x[i], out) for i, name in enumerate(scenarios.TRAPS)}
+    return result
+
+
+@pytest.mark.parametrize("mode", ["orbital-plus", "reactive-plus"])
+def test_plus_modes_pass_every_trap_without_touching(traps, mode):
+    for name, out in traps[mode].items():
+        assert out.reached and not out.collided, (mode, name, out)
+        assert out.min_clearance > 0, (mode, name, out.min_clearance)
+
+
+def test_deep_u_traps_the_paper_modes_and_not_orbital_plus(traps):
+    # measured: orbital and reactive not reached in 200 s; orbital-plus reached at 83.9 s
+    for mode in ("orbital", "reactive"):
+        assert not traps[mode]["deep-u"].reached, mode
+    assert traps["orbital-plus"]["deep-u"].reached
+
+
+def test_wall_gap_is_crossed_through_its_gap_by_orbital_plus(traps):
+    # measured: orbital goes over the top of the wall (94.4 s, path 31.5 m); orbital-plus through the gap
+    # near its lower end (75.5 s, 23.1 m)
+    plus, paper = traps["orbital-plus"]["wall-gap"], traps["orbital"]["wall-gap"]
+    assert plus.reached and paper.reached
+    assert plus.time_to_target < paper.time_to_target
+    # the polygon start → (11, 31) above the wall's top → target is already 26.3 m; through the gap
+    # (y between 11.2 and 14.4 at x = 12) the polygon is 19.7 m
+    assert plus.path_length < 26.3 < paper.path_length, (plus.path_length, paper.path_length)
