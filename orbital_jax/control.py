@@ -57,6 +57,28 @@ def avoidance_law(rel, heading, rc, direction, params, k_p=None):
     return params.speed, theta_d_dot + k_p * theta_e, theta_e
 
 
+def tangent_approach(rel, heading, rc, direction, params, k_p):
+    """Outside the orbit (|rel| > R_c), the heading of the line from the robot tangent to the orbit on the
+    side `direction` circles (the shortest way round the circle of radius R_c), instead of the limit
+    cycle's field, which points nearly at the obstacle from afar (its radial term grows as |rel|³, its
+    rotation as |rel|): θ_d = φ + direction · β, φ the bearing of the centre and β = asin(R_c/|rel|),
+    continuous with the cycle's heading on the orbit. With u the unit vector toward the centre, ṗ = v h
+    and q the tangent point: φ̇ = −(u × ṗ)/|rel| and β̇ = R_c (u · ṗ)/(|rel| |p − q|). Returns (w, θ_e)
+    of w = θ̇_d + K_p θ_e (`tangent_approach` in `Params`; meaningful only outside the orbit)."""
+    d = jnp.sqrt(rel[0] * rel[0] + rel[1] * rel[1])
+    outside = d > rc
+    d = jnp.where(outside, d, 1.0)
+    reach = jnp.sqrt(jnp.where(outside, d * d - rc * rc, 1.0))  # |p − q|, q the tangent point
+    ux, uy = -rel[0] / d, -rel[1] / d  # toward the centre
+    c, s = reach / d, direction * jnp.where(outside, rc, 0.0) / d  # cos and sin of direction · β
+    tx, ty = c * ux - s * uy, s * ux + c * uy
+    theta_e = trig.atan2(heading[0] * ty - heading[1] * tx, heading[0] * tx + heading[1] * ty)
+    vx, vy = params.speed * heading[0], params.speed * heading[1]
+    bearing_rate = -(ux * vy - uy * vx) / d
+    beta_rate = jnp.where(outside, rc, 0.0) * (ux * vx + uy * vy) / (d * reach)
+    return bearing_rate + direction * beta_rate + k_p * theta_e, theta_e
+
+
 def attraction_law(p, heading, target, params):
     """Eqs. 2–3: [v, w]ᵀ = −K M⁻¹ e with e = P_t − T and P_t = p + l1 (cos θ, sin θ). Returns (v, w, V1),
     V1 = ½ |e|² (eq. 4)."""

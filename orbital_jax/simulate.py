@@ -104,6 +104,9 @@ def _period(state: State, world: World, params: Params):
     # Safe tracking: a dead-beat heading loop (K_p dt ≤ 1 cannot overshoot the limit cycle's heading).
     k_p = jnp.where(params.safe_tracking, jnp.minimum(params.k_p, 1.0 / params.dt), params.k_p)
     v_av, w_av, theta_e = control.avoidance_law(p - centre, heading, rc, direction, params, k_p)
+    w_tangent, theta_e_tangent = control.tangent_approach(p - centre, heading, rc, direction, params, k_p)
+    approach = params.tangent_approach & (selection.pick(d_ro, k) > rc)
+    w_av, theta_e = jnp.where(approach, w_tangent, w_av), jnp.where(approach, theta_e_tangent, theta_e)
     v_at, w_at, v1 = control.attraction_law(p, heading, world.target, params)
     # Step 9: the free attraction has no v bound; the constant-speed avoidance (and safe tracking, whose
     # speed bound keeps the obstacles out) clips v and w separately.

@@ -29,7 +29,7 @@ from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, Outcome, Params, Worl
 # Named configurations: Params overrides on top of the run's base params.
 # The mechanisms of orbital-plus (`plus`), each a switch; the plus modes turn all of them on.
 PLUS_MECHANISMS: tuple[str, ...] = ("tangent_orbits", "group_rule2", "outermost_cycle", "group_phase", "lookahead",
-                                     "safe_tracking")
+                                     "tangent_approach", "safe_tracking")
 PLUS = {name: True for name in PLUS_MECHANISMS}
 
 MODES: dict[str, dict[str, bool]] = {

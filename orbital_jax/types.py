@@ -56,6 +56,7 @@ class Params:
     outermost_cycle: Array = False  # inside the lens of two orbits of a group, follow the one turning outward most
     group_phase: Array = False  # the repulsive phase waits until no other member of the group constrains the way
     lookahead: Array = False  # a fresh direction goes round the group on the side of the shorter way to the target
+    tangent_approach: Array = False  # outside the orbit, head for its tangent point instead of the cycle's field
     safe_tracking: Array = False  # dead-beat heading gain, w-only bound while avoiding, speed that keeps every obstacle out
     pass_clearance: Array = 0.1  # room beyond 2 R_R a gap needs for the robot to pass between two obstacles [m]
 
@@ -73,7 +74,8 @@ class Params:
 PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
 FLAG_NAMES: tuple[str, ...] = ("orbital", "rule2", "rule3", "rule1_edge", "rule2_overlap", "attraction_saturated",
                                "avoidance_constant_speed", "stop_on_collision", "tangent_orbits", "group_rule2",
-                               "outermost_cycle", "group_phase", "lookahead", "safe_tracking")
+                               "outermost_cycle", "group_phase", "lookahead", "tangent_approach",
+                               "safe_tracking")
 
 
 def num_steps_for(params: Params) -> int:
