@@ -296,6 +296,20 @@ def outermost_cycle(p, scene: Scene, geom: Geometry, k: int, direction: int, rc:
     return best
 
 
+def tangent_approach(p, theta: float, centre, rc: float, direction: int, params: Params, k_p: float):
+    """Outside the orbit (|p − c| > R_c): θ_d = φ + direction · asin(R_c/d), φ the bearing of the centre,
+    d its distance (the line tangent to the orbit); θ̇_d = φ̇ + direction · β̇ along ṗ = speed (cos θ,
+    sin θ). Returns (v, w, θ_e) like `avoidance_law`."""
+    rx, ry = centre[0] - p[0], centre[1] - p[1]
+    d = math.hypot(rx, ry)
+    theta_d = math.atan2(ry, rx) + direction * math.asin(rc / d)
+    vx, vy = params.speed * math.cos(theta), params.speed * math.sin(theta)
+    bearing_rate = -(rx * vy - ry * vx) / (d * d)  # φ̇, the centre seen from a moving robot
+    beta_rate = rc * (rx * vx + ry * vy) / (d * d * math.sqrt(d * d - rc * rc))  # β̇ = −ḋ R_c / (d √(d² − R_c²))
+    theta_e = wrap(theta_d - theta)
+    return params.speed, bearing_rate + direction * beta_rate + k_p * theta_e, theta_e
+
+
 def not_passed(p, obstacle, target) -> bool:
     """x_O ≤ 0 in the obstacle's eq. 12 frame: (p − c) · (T − c) ≤ 0."""
     cx, cy = obstacle[0], obstacle[1]
@@ -388,7 +402,10 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
             x_o = min(x_o, 0.0)  # another member of the group still bars the way: stay on the orbit
         rc = limit_radius(k, x_o, perceptions[k], state, params, xi[k])  # step 6
         k_p = min(params.k_p, 1.0 / params.dt) if params.safe_tracking else params.k_p
-        v, w, theta_e = avoidance_law(p, theta, obstacles[k][:2], rc, direction, params, k_p)  # step 7
+        if params.tangent_approach and perceptions[k].d_ro > rc:
+            v, w, theta_e = tangent_approach(p, theta, obstacles[k][:2], rc, direction, params, k_p)
+        else:
+            v, w, theta_e = avoidance_law(p, theta, obstacles[k][:2], rc, direction, params, k_p)  # step 7
         v2 = 0.5 * theta_e * theta_e
     else:
         k, direction, rc, v, w, v2 = -1, 0, 0.0, v_at, w_at, 0.0
