@@ -16,6 +16,7 @@ what the reading changes.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 
@@ -24,7 +25,7 @@ import numpy as np
 import pytest
 
 import orbital_jax as oj
-from orbital_jax import reference, worlds
+from orbital_jax import reference, scenarios, worlds
 from orbital_jax.control import CLOCKWISE, COUNTER_CLOCKWISE
 from orbital_jax.survey import MODES
 
@@ -137,11 +138,12 @@ def _shadows(params, n, batch, out, traj):
     ref_params = reference.read_params(params)
     for i in range(len(out.reached)):
         scene = reference.read_world(_world(batch, i))
+        geometry = reference.geometry(scene, ref_params)
         jt = jax.tree.map(lambda a: a[i], traj)
         live = int(out.steps[i])
         for t in range(live):
             state = _reference_state_at(jt, t, ref_params)
-            new, row = reference.period(state, scene, ref_params)
+            new, row = reference.period(state, scene, ref_params, geometry)
             same = (row.avoid, row.obstacle, row.direction) == (jt.avoid[t], jt.obstacle[t], jt.direction[t])
             if not same:
                 margin = _margins(state, scene, ref_params)
@@ -282,3 +284,75 @@ def test_constant_avoidance_keeps_v_at_speed_while_avoiding(readings):
         assert np.all(np.abs(traj.v[traj.alive]) <= params.v_max)
         _, _, _, _, slowed = readings[default]
         assert np.any(slowed.v[slowed.alive & slowed.avoid] < 0.5 * params.speed), default
+
+
+# --------------------------------------------------------------------------------------------------
+# orbital-plus (docs/method.md, "Beyond the paper"): the plus modes and two of their ablations against
+# the reference, on paper worlds and the hand-made traps; and the clearance its safe tracking guarantees,
+# on worlds of every family (the one compiled program of this module)
+# --------------------------------------------------------------------------------------------------
+
+PLUS_MODES = ("orbital-plus", "reactive-plus", "orbital-plus-no-tangent-approach", "orbital-plus-no-outermost-cycle")
+PLUS_PAPER_WORLDS = 13  # followed by the three traps: 16 worlds × 4 modes, the NUM_WORLDS rows of `_batched`
+
+
+@pytest.fixture(scope="module")
+def plus_runs():
+    """{mode: (params, n, worlds, JAX outcome, JAX trajectory)} for the PLUS_MODES, float64."""
+    configs = [oj.Params().replace(**MODES[m]) for m in PLUS_MODES]
+    with jax.enable_x64(True):
+        n = oj.num_steps_for(oj.Params())
+        paper = jax.tree.map(np.asarray, worlds.generate(0, np.arange(PLUS_PAPER_WORLDS), "paper"))
+        traps = oj.stack_worlds([make() for make in scenarios.TRAPS.values()], num_slots=paper.num_slots)
+        batch = jax.tree.map(lambda a, b: np.concatenate([a, b]), paper, traps)
+        size = len(batch.heading)
+        tiled = jax.tree.map(lambda a: np.concatenate([a] * len(configs)), batch)
+        out, traj = jax.tree.map(np.asarray, _batched(n)(tiled, _rows([c for c in configs for _ in range(size)])))
+    return {m: (configs[j], n, batch) + jax.tree.map(lambda a: a[j * size:(j + 1) * size], (out, traj))
+            for j, m in enumerate(PLUS_MODES)}
+
+
+@pytest.mark.parametrize("mode", PLUS_MODES)
+def test_plus_mode_agrees_with_reference(plus_runs, mode):
+    """Free running: same outcomes and decisions at every period, poses within 1e-6 (the tangent approach's
+    arcsine and the compiled step's square roots round differently, and 1e-16 grows to 1e-8 over a
+    thousand periods); shadowing as in the paper's modes (next pose within 1e-10)."""
+    params, n, batch, out, traj = plus_runs[mode]
+    for i in range(len(out.reached)):
+        ref_out, ref_traj = reference.rollout(_world(batch, i), params, n, record=True)
+        for name in ("reached", "collided", "timed_out", "steps", "switches"):
+            assert getattr(out, name)[i] == getattr(ref_out, name), f"{mode} world {i}: {name} differs"
+        jt = jax.tree.map(lambda a: a[i], traj)
+        for name in DECISIONS:
+            np.testing.assert_array_equal(getattr(jt, name), getattr(ref_traj, name), err_msg=f"{mode} world {i}")
+        assert np.abs(jt.pose - ref_traj.pose).max() < 1e-6, f"{mode} world {i}"
+    _shadows(*plus_runs[mode])
+
+
+def test_safe_tracking_keeps_every_obstacle_out(plus_runs):
+    """By construction (step 9b): no pose of a plus mode ever enters an obstacle; |w| within w_max."""
+    for mode, (params, _, _, out, traj) in plus_runs.items():
+        assert not out.collided.any(), mode
+        assert np.all(out.min_clearance >= 0.0), (mode, out.min_clearance.min())
+        assert np.all(np.abs(traj.w[traj.alive]) <= params.w_max * (1 + 1e-15)), mode
+
+
+@pytest.fixture(scope="module")
+def crowded():
+    """orbital-plus outcomes on 32 dense (15 × 1.6 obstacles) and 32 u-trap worlds (float64): the families
+    where the paper's modes collide most."""
+    params = oj.Params().replace(**MODES["orbital-plus"])
+    with jax.enable_x64(True):
+        n = oj.num_steps_for(params)
+        dense = jax.tree.map(np.asarray, worlds.generate(1, np.arange(32), "dense", 15))  # 24 slots
+        dense = dataclasses.replace(dense, obstacles=np.pad(dense.obstacles, ((0, 0), (0, 1), (0, 0))),
+                                    valid=np.pad(dense.valid, ((0, 0), (0, 1))))  # the 25 slots of `_batched`
+        trap = jax.tree.map(np.asarray, worlds.generate(1, np.arange(32), "u-trap", 25))
+        batch = jax.tree.map(lambda a, b: np.concatenate([a, b]), dense, trap)
+        out = jax.tree.map(np.asarray, _batched(n)(batch, _rows([params] * 64))[0])
+    return out
+
+
+def test_safe_tracking_keeps_every_obstacle_out_in_crowded_worlds(crowded):
+    assert not crowded.collided.any()
+    assert np.all(crowded.min_clearance >= 0.0), crowded.min_clearance.min()

@@ -113,7 +113,7 @@ def test_plus_modes_pass_every_trap_without_touching(traps, mode):
 
 
 def test_deep_u_traps_the_paper_modes_and_not_orbital_plus(traps):
-    # measured: orbital and reactive not reached in 200 s; orbital-plus reached at 83.9 s
+    # measured: orbital and reactive not reached in 200 s; orbital-plus reached at 74.5 s
     for mode in ("orbital", "reactive"):
         assert not traps[mode]["deep-u"].reached, mode
     assert traps["orbital-plus"]["deep-u"].reached
@@ -121,7 +121,7 @@ def test_deep_u_traps_the_paper_modes_and_not_orbital_plus(traps):
 
 def test_wall_gap_is_crossed_through_its_gap_by_orbital_plus(traps):
     # measured: orbital goes over the top of the wall (94.4 s, path 31.5 m); orbital-plus through the gap
-    # near its lower end (75.5 s, 23.1 m)
+    # near its lower end (73.1 s, 22.0 m)
     plus, paper = traps["orbital-plus"]["wall-gap"], traps["orbital"]["wall-gap"]
     assert plus.reached and paper.reached
     assert plus.time_to_target < paper.time_to_target
