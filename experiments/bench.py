@@ -4,10 +4,12 @@ The plain reference, the vectorised NumPy baseline and the JAX survey run on the
 worlds (paper family, 25 obstacles, default Params) in one process; on a multi-core CPU the survey is
 also timed as 1 and as N processes pinned one per core (what `orbital-survey --processes` runs).
 `--scaling` times the streamed survey up to 10^6 worlds, each size in a fresh process so that its
-peak memory is its own.
+peak memory is its own. `--mode-table` times the JAX survey (all devices, one process) for each mode
+alone on the same worlds: what a mode's mechanisms cost per live world-step.
 
     orbital-bench --out docs/bench.json
     orbital-bench --scaling 1000,10000,100000,1000000 --scaling-modes orbital
+    orbital-bench --mode-table orbital,orbital-plus,reactive,reactive-plus
 
 Rates are live world-steps per second: periods of worlds not yet finished, whatever the engine
 computed besides. Each engine is timed `--repeat` times and the best run is reported (all are in the
@@ -79,6 +81,13 @@ def bench_reference(batch, configs, count, repeat=1):
     live, wall, walls = _timed(run, repeat)
     return {"engine": "reference", "worlds": count, "wall_s": wall, "wall_runs": walls, "live_steps": live,
             "rate": live / wall}
+
+
+def numpy_baseline_runs(params) -> bool:
+    """Whether the NumPy baseline implements `params` (the paper's modes and readings, no plus mechanism)."""
+    from orbital_jax.types import PLUS_MECHANISMS
+
+    return not any(bool(np.any(getattr(params, name))) for name in PLUS_MECHANISMS)
 
 
 def bench_numpy(batch, configs, num_steps, repeat=1):
@@ -207,6 +216,18 @@ def _counts(flag: str, text: str) -> list[int]:
     return counts
 
 
+def mode_table(make, num_worlds, modes, num_steps, devices, slots, min_slots, chunk, repeat) -> list[dict]:
+    """The JAX survey timed for each mode alone (`bench_jax` rows, with the mode)."""
+    from orbital_jax import Params, survey
+
+    rows = []
+    for mode in modes:
+        row = bench_jax(make, num_worlds, survey.make_configs(Params(), [mode]), num_steps, devices, slots,
+                        min_slots, chunk, repeat)
+        rows.append({"mode": mode, **row})
+    return rows
+
+
 def slot_sweep(make, num_worlds, configs, num_steps, slot_counts, chunk, repeat) -> list[dict]:
     """Time per computed slot-step of the 1-device survey at each slot count, kept fixed (no halving). On
     a CPU the time of a step is a fixed kernel-launch cost plus a cost per slot; the sweep shows both
@@ -250,6 +271,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--slot-sweep", default="",
                    help="comma-separated slot counts: time per slot-step of the 1-device survey at each "
                         "(default none)")
+    p.add_argument("--mode-table", default="",
+                   help="comma-separated modes: the JAX survey timed for each alone (default none)")
     p.add_argument("--scaling-modes", default="orbital,reactive",
                    help="comma-separated configurations of the scaling table (default orbital,reactive)")
     p.add_argument("--processes", type=int, default=0,
@@ -290,7 +313,19 @@ def main(argv=None) -> int:
                                        args.min_slots, args.chunk)))
         return 0
 
-    jax, base, num_steps, configs, worlds = _setup(args.modes.split(","))
+    try:
+        jax, base, num_steps, configs, worlds = _setup(args.modes.split(","))
+        table_modes = [m for m in args.mode_table.split(",") if m]
+        from orbital_jax import survey
+
+        survey.make_configs(base, table_modes) if table_modes else None
+        paper_only = [c.mode for c in configs if not numpy_baseline_runs(c.params)]
+        if paper_only:
+            raise UsageError(f"--modes {paper_only[0]}: the NumPy baseline runs the paper's modes only; time "
+                             f"it with --mode-table")
+    except (UsageError, ValueError) as error:
+        print(f"orbital-bench: error: {error}", file=sys.stderr)
+        return 2
     batch = jax.tree.map(np.asarray, worlds.generate(0, np.arange(args.worlds), "paper", args.obstacles, base))
     make = lambda idx: jax.tree.map(lambda a: a[idx], batch)  # noqa: E731
     devices = len(jax.local_devices())
@@ -323,6 +358,10 @@ def main(argv=None) -> int:
     print(f"JAX / NumPy: {report['ratio_jax_numpy']:.1f}x   JAX / reference: {report['ratio_jax_reference']:.0f}x"
           f"   ({report['device_kind']}, {devices} device(s), {args.slots} slots per device, "
           f"halved down to {args.min_slots})")
+    if table_modes:
+        report["mode_table"] = mode_table(make, args.worlds, table_modes, num_steps, devices, args.slots,
+                                          args.min_slots, args.chunk, args.repeat)
+        print(_table(report["mode_table"], ["mode", "worlds", "compile_s", "wall_s", "rate", "live_fraction"]))
     if sweep:
         report["slot_sweep"] = slot_sweep(make, args.worlds, configs, num_steps, sweep, args.chunk, args.repeat)
     if sizes:

@@ -42,11 +42,12 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def survey(args, study: str, flags: list[str], random_worlds: bool = True) -> dict:
-    """Run `orbital-survey` with `flags` (and --worlds unless a world file gives them) into
-    --out/<study>/, its table discarded; returns its summary."""
+def survey(args, study: str, flags: list[str], random_worlds: bool = True, worlds: int | None = None) -> dict:
+    """Run `orbital-survey` with `flags` (and `worlds`, default --worlds, unless a world file gives them)
+    into --out/<study>/, its table discarded; returns its summary."""
     out = os.path.join(args.out, study)
-    argv = ["--worlds", str(args.worlds)] * random_worlds + [*flags, "--out", out] + ["--no-progress"] * args.no_progress
+    count = args.worlds if worlds is None else worlds
+    argv = ["--worlds", str(count)] * random_worlds + [*flags, "--out", out] + ["--no-progress"] * args.no_progress
     print("$ orbital-survey " + " ".join(argv), flush=True)
     if not args.plots_only:
         run_survey_quietly(argv)

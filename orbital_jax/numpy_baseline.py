@@ -40,7 +40,7 @@ import math
 
 import numpy as np
 
-from .types import FLAG_NAMES, PARAM_NAMES, Outcome, Params, World
+from .types import FLAG_NAMES, PARAM_NAMES, PLUS_MECHANISMS, Outcome, Params, World
 
 _STATE = ("x", "y", "th", "t", "avoiding", "obstacle", "direction", "rc", "w_prev", "reached", "reach_step",
           "collided", "collision_step", "penetration", "min_clearance", "path_length", "switches",
@@ -56,6 +56,9 @@ def _scalar_params(params: Params) -> Params:
             raise ValueError(f"numpy_baseline.rollout takes one configuration: Params.{name} has shape "
                              f"{value.shape}")
         values[name] = bool(value.item()) if name in FLAG_NAMES else float(value.item())
+    plus = [name for name in PLUS_MECHANISMS if values[name]]
+    if plus:
+        raise ValueError(f"numpy_baseline implements the paper's modes only, not Params.{plus[0]} (orbital-plus)")
     return Params(**values)
 
 

@@ -24,12 +24,10 @@ from tqdm.auto import tqdm
 
 from .metrics import outcome
 from .simulate import finished, init_state, step
-from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, Outcome, Params, World, num_steps_for
+from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, PLUS_MECHANISMS, Outcome, Params, World, num_steps_for
 
 # Named configurations: Params overrides on top of the run's base params.
-# The mechanisms of orbital-plus (`plus`), each a switch; the plus modes turn all of them on.
-PLUS_MECHANISMS: tuple[str, ...] = ("tangent_orbits", "group_rule2", "outermost_cycle", "group_phase", "lookahead",
-                                     "tangent_approach", "safe_tracking")
+# The plus modes turn every mechanism of orbital-plus on (`PLUS_MECHANISMS`).
 PLUS = {name: True for name in PLUS_MECHANISMS}
 
 MODES: dict[str, dict[str, bool]] = {

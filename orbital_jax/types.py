@@ -77,6 +77,10 @@ FLAG_NAMES: tuple[str, ...] = ("orbital", "rule2", "rule3", "rule1_edge", "rule2
                                "outermost_cycle", "group_phase", "lookahead", "tangent_approach",
                                "safe_tracking")
 
+# The mechanisms of orbital-plus (`plus`, docs/method.md "Beyond the paper"), each a switch above.
+PLUS_MECHANISMS: tuple[str, ...] = ("tangent_orbits", "group_rule2", "outermost_cycle", "group_phase", "lookahead",
+                                    "tangent_approach", "safe_tracking")
+
 
 def num_steps_for(params: Params) -> int:
     """The static horizon for `rollout` and the survey: the most control periods round(t_max / dt) that
