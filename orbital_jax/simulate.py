@@ -20,15 +20,17 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from . import control, orbital, perception, plus, selection
 from .safe import safe_divide
 from .metrics import fold_clearance, initial_metrics, outcome, update_metrics
-from .types import Outcome, Params, State, Trajectory, World
+from .types import PLUS_MECHANISMS, Outcome, Params, State, Trajectory, World
 
 
-def init_state(world: World, params: Params) -> State:
-    """State at t = 0: the start pose, no controller history."""
+def init_state(world: World, params: Params, extended: bool = True) -> State:
+    """State at t = 0: the start pose, no controller history, and the world's `plus.geometry` (`extended`,
+    static; otherwise a placeholder, see `step`)."""
     dtype = jnp.result_type(world.start)
     pose = jnp.concatenate([world.start, world.heading[None]]).astype(dtype)
     zero = jnp.zeros(jnp.shape(world.heading), dtype)
@@ -41,7 +43,7 @@ def init_state(world: World, params: Params) -> State:
         direction=zero,
         rc=zero,
         w_prev=zero,
-        geometry=plus.geometry(world, params),
+        geometry=(plus.geometry if extended else plus.no_geometry)(world, params),
         metrics=initial_metrics(world, params),
     )
 
@@ -53,12 +55,18 @@ def finished(state: State, params: Params):
     return m.reached | (state.t >= n_max) | (params.stop_on_collision & m.collided)
 
 
-def _period(state: State, world: World, params: Params):
-    """The decisions and the next state of one period (docs/method.md steps 1–12), plus its record."""
+def _period(state: State, world: World, params: Params, extended: bool):
+    """The decisions and the next state of one period (docs/method.md steps 1–12), plus its record.
+    `extended` (static) traces the orbital-plus mechanisms in (`plus`, each where its switch is on);
+    without it the period is the paper's alone (`_any_period` picks)."""
     p, theta = state.pose[:2], state.pose[2]
-
     geometry = state.geometry
-    margin = jnp.where(params.tangent_orbits, geometry.margin, params.margin)
+
+    def switch(flag, plus_value, paper_value):
+        """`plus_value()` where the mechanism `flag` is on, `paper_value` elsewhere (and when not extended)."""
+        return jnp.where(flag, plus_value(), paper_value) if extended else paper_value
+
+    margin = switch(params.tangent_orbits, lambda: geometry.margin, params.margin)
     d_ro, d_to, d_pro, d_seg, r_infl = perception.perceive(p, world, params, margin)
     # The safety check of the pose the robot stands on reuses D_RO (step 12 of method.md, moved here so
     # that no second pass over the obstacles is needed); a run stopping on collision halts right here.
@@ -67,9 +75,9 @@ def _period(state: State, world: World, params: Params):
     candidates = selection.constrained(d_ro, d_seg, r_infl, world.valid, params.orbital)
     # Tangent orbits scale Rule 3's offset ξ with each obstacle's margin, so that a narrowed orbit
     # R_c = R_I − ξ stays outside R_R + R_O, and Rule 1 ranks by the distance to that orbit.
-    xi = jnp.where(params.tangent_orbits, params.xi * safe_divide(margin, params.margin), params.xi)
-    nearness = d_ro - jnp.where(params.rule1_edge, r_infl - jnp.where(params.tangent_orbits, xi, 0.0), 0.0)
-    k, avoid = selection.rule1(candidates, nearness, d_pro, d_to)
+    xi = switch(params.tangent_orbits, lambda: params.xi * safe_divide(margin, params.margin), params.xi)
+    edge = switch(params.tangent_orbits, lambda: r_infl - xi, r_infl)
+    k, avoid = selection.rule1(candidates, d_ro - jnp.where(params.rule1_edge, edge, 0.0), d_pro, d_to)
     centre, r_infl_k = selection.pick(world.obstacles[:, :2], k), selection.pick(r_infl, k)
 
     x_o, y_o = orbital.obstacle_frame(p, centre, world.target)
@@ -77,45 +85,50 @@ def _period(state: State, world: World, params: Params):
     previous = jnp.maximum(state.obstacle, 0)  # −1 (none) reads slot 0: only used while avoiding
     overlap = orbital.influences_overlap(centre, r_infl_k, selection.pick(world.obstacles[:, :2], previous),
                                          selection.pick(r_infl, previous))
-    same_group = selection.pick(geometry.group, k) == selection.pick(geometry.group, previous)
-    carried = jnp.where(params.group_rule2, same_group,
-                        orbital.direction_carries_over(same_obstacle, overlap, params.rule2_overlap))
+    carried = switch(params.group_rule2,
+                     lambda: selection.pick(geometry.group, k) == selection.pick(geometry.group, previous),
+                     orbital.direction_carries_over(same_obstacle, overlap, params.rule2_overlap))
     side = orbital.side_of(y_o)
-    fresh = jnp.where(params.lookahead, plus.lookahead_direction(p, world, geometry, k, params, side), side)
+    fresh = switch(params.lookahead, lambda: plus.lookahead_direction(p, world, geometry, k, params, side), side)
     direction = orbital.limit_cycle_direction(fresh, state.avoiding, state.direction, params.rule2, carried)
-    # The outermost cycle: inside the lens of two orbits of one group, follow the member whose cycle turns
-    # outward most (the next arc of the group's boundary in this direction), not the nearest one.
-    rc_attract = r_infl - jnp.where(params.rule3, xi, 0.0)
-    k = jnp.where(params.outermost_cycle, plus.outermost_cycle(p, world, geometry, k, direction, rc_attract), k)
-    centre, r_infl_k = selection.pick(world.obstacles[:, :2], k), selection.pick(r_infl, k)
-    x_o = orbital.obstacle_frame(p, centre, world.target)[0]
-    # The group's phase: past k (x_O > 0), the cycle opens only once no other member of its group that
-    # the robot has not passed yet constrains the way to the target; until then the robot stays on the
-    # orbit (attractive phase).
-    blocked = jnp.any(plus.members(world, geometry, k, exclude_k=True) & (d_seg <= r_infl)
-                      & plus.not_passed(p, world), axis=0)
-    x_o = jnp.where(params.group_phase & blocked, jnp.minimum(x_o, 0.0), x_o)
-    same_obstacle = state.avoiding & (state.obstacle == k)
-    rc = orbital.limit_cycle_radius(x_o, r_infl_k, same_obstacle, state.rc, selection.pick(xi, k), params)
+    xi_k = params.xi
+    if extended:
+        # The outermost cycle: inside the lens of two orbits of one group, follow the member whose cycle
+        # turns outward most (the next arc of the group's boundary in this direction), not the nearest.
+        rc_attract = r_infl - jnp.where(params.rule3, xi, 0.0)
+        k = switch(params.outermost_cycle, lambda: plus.outermost_cycle(p, world, geometry, k, direction, rc_attract), k)
+        centre, r_infl_k, xi_k = (selection.pick(a, k) for a in (world.obstacles[:, :2], r_infl, xi))
+        x_o = orbital.obstacle_frame(p, centre, world.target)[0]
+        # The group's phase: past k (x_O > 0), the cycle opens only once no other member of its group
+        # that the robot has not passed yet constrains the way to the target; until then the robot stays
+        # on the orbit (attractive phase).
+        blocked = jnp.any(plus.members(world, geometry, k, exclude_k=True) & (d_seg <= r_infl)
+                          & plus.not_passed(p, world), axis=0)
+        x_o = switch(params.group_phase & blocked, lambda: jnp.minimum(x_o, 0.0), x_o)
+        same_obstacle = state.avoiding & (state.obstacle == k)
+    rc = orbital.limit_cycle_radius(x_o, r_infl_k, same_obstacle, state.rc, xi_k, params)
 
     # One sine and cosine of θ per period: the barrier makes XLA compute them once; without it XLA copies
     # `trig.cos_sin` into every fusion that reads the heading (about 230 more element operations a period).
     heading = jax.lax.optimization_barrier(control.heading_vector(theta))
     # Safe tracking: a dead-beat heading loop (K_p dt ≤ 1 cannot overshoot the limit cycle's heading).
-    k_p = jnp.where(params.safe_tracking, jnp.minimum(params.k_p, 1.0 / params.dt), params.k_p)
+    k_p = switch(params.safe_tracking, lambda: jnp.minimum(params.k_p, 1.0 / params.dt), params.k_p)
     v_av, w_av, theta_e = control.avoidance_law(p - centre, heading, rc, direction, params, k_p)
-    w_tangent, theta_e_tangent = control.tangent_approach(p - centre, heading, rc, direction, params, k_p)
-    approach = params.tangent_approach & (selection.pick(d_ro, k) > rc)
-    w_av, theta_e = jnp.where(approach, w_tangent, w_av), jnp.where(approach, theta_e_tangent, theta_e)
+    if extended:
+        w_tangent, theta_e_tangent = control.tangent_approach(p - centre, heading, rc, direction, params, k_p)
+        approach = params.tangent_approach & (selection.pick(d_ro, k) > rc)
+        w_av, theta_e = jnp.where(approach, w_tangent, w_av), jnp.where(approach, theta_e_tangent, theta_e)
     v_at, w_at, v1 = control.attraction_law(p, heading, world.target, params)
     # Step 9: the free attraction has no v bound; the constant-speed avoidance (and safe tracking, whose
     # speed bound keeps the obstacles out) clips v and w separately.
     v_max = jnp.where(avoid | params.attraction_saturated, params.v_max, jnp.inf)
-    keep_ratio = jnp.logical_not(avoid & (params.avoidance_constant_speed | params.safe_tracking))
+    separately = switch(params.safe_tracking, lambda: True, params.avoidance_constant_speed)
+    keep_ratio = jnp.logical_not(avoid & separately)
     v, w = control.saturate(jnp.where(avoid, v_av, v_at), jnp.where(avoid, w_av, w_at), v_max, params.w_max,
                             keep_ratio)
-    v_safe, w_safe = plus.safe_speed(v, w, p, heading, jnp.where(avoid, direction, 0.0), world, params)
-    v, w = jnp.where(params.safe_tracking, v_safe, v), jnp.where(params.safe_tracking, w_safe, w)
+    if extended:
+        v_safe, w_safe = plus.safe_speed(v, w, p, heading, jnp.where(avoid, direction, 0.0), world, params)
+        v, w = jnp.where(params.safe_tracking, v_safe, v), jnp.where(params.safe_tracking, w_safe, w)
 
     dt = params.dt
     p_new = p + v * dt * heading
@@ -146,6 +159,13 @@ def _period(state: State, world: World, params: Params):
     return _select(halt, dataclasses.replace(state, metrics=checked), new), record, halt
 
 
+def uses_plus(params: Params) -> bool:
+    """Whether `params` may switch an orbital-plus mechanism on: True if one of those switches is on in
+    some configuration, or is a tracer (not known before the run). The `extended` default of `rollout`."""
+    leaves = [getattr(params, name) for name in PLUS_MECHANISMS]
+    return any(isinstance(x, jax.core.Tracer) or bool(np.any(np.asarray(x))) for x in leaves)
+
+
 def _frozen_record(state: State, world: World, params: Params, record: Trajectory) -> Trajectory:
     """What a finished world records: its frozen pose and no controller."""
     zero = jnp.zeros_like(record.rc)
@@ -168,29 +188,38 @@ def _select(keep, old, new):
     return jax.tree.map(lambda a, b: jnp.where(keep, a, b), old, new)
 
 
-def _step_with_record(state: State, world: World, params: Params):
+def _step_with_record(state: State, world: World, params: Params, extended: bool):
     done = finished(state, params)
-    new, record, halt = _period(state, world, params)
+    new, record, halt = _period(state, world, params, extended)
     frozen = _frozen_record(state, world, params, record)
     return _select(done, state, new), _select(done | halt, frozen, record)
 
 
-def step(state: State, world: World, params: Params) -> State:
-    """One control period of one world (a finished world is returned unchanged)."""
+def step(state: State, world: World, params: Params, extended: bool = True) -> State:
+    """One control period of one world (a finished world is returned unchanged). `extended` (static)
+    traces the orbital-plus mechanisms in; without it their switches are ignored, and the period costs
+    the paper's alone (a third of an extended one, docs/benchmarks.md): pass False only for params that
+    switch none of them on (`uses_plus`)."""
     done = finished(state, params)
-    new, _, _ = _period(state, world, params)
+    new, _, _ = _period(state, world, params, extended)
     return _select(done, state, new)
 
 
-@partial(jax.jit, static_argnames=("num_steps", "record"))
 def rollout(world: World, params: Params, num_steps: int, record: bool = False):
-    """Run one world for `num_steps` periods (`lax.scan`). Returns its `Outcome`, and with `record=True`
-    also the per-period `Trajectory`. `vmap` it (or use `survey`) for many worlds."""
-    state = init_state(world, params)
+    """Run one world for `num_steps` periods (`lax.scan`, compiled). Returns its `Outcome`, and with
+    `record=True` also the per-period `Trajectory`. `vmap` it (or use `survey`) for many worlds. The
+    orbital-plus mechanisms are compiled in unless `params` is known to switch none on (`uses_plus`)."""
+    return _rollout(world, params, num_steps, record, uses_plus(params))
+
+
+@partial(jax.jit, static_argnames=("num_steps", "record", "extended"))
+def _rollout(world: World, params: Params, num_steps: int, record: bool, extended: bool):
+    state = init_state(world, params, extended)
     if record:
         final, trajectory = jax.lax.scan(
-            lambda s, _: _step_with_record(s, world, params), state, None, length=num_steps
+            lambda s, _: _step_with_record(s, world, params, extended), state, None, length=num_steps
         )
         return outcome(final, world, params), trajectory
-    final = jax.lax.scan(lambda s, _: (step(s, world, params), None), state, None, length=num_steps)[0]
+    final = jax.lax.scan(lambda s, _: (step(s, world, params, extended), None), state, None,
+                         length=num_steps)[0]
     return outcome(final, world, params)

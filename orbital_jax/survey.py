@@ -23,7 +23,7 @@ from jax.sharding import PartitionSpec as P
 from tqdm.auto import tqdm
 
 from .metrics import outcome
-from .simulate import finished, init_state, step
+from .simulate import finished, init_state, step, uses_plus
 from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, PLUS_MECHANISMS, Outcome, Params, World, num_steps_for
 
 # Named configurations: Params overrides on top of the run's base params.
@@ -163,9 +163,9 @@ def slot_widths(slots: int, min_slots: int | None = None) -> tuple[int, ...]:
     return tuple(widths)
 
 
-@partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots"))
+@partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots", "extended"))
 def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slots: int,
-                   min_slots: int | None = None):
+                   min_slots: int | None = None, extended: bool = True):
     """Outcomes (configs, worlds) of one chunk whose first `num_valid` worlds are real (the rest is
     padding and is not run), and the number of periods run at each of the `slot_widths`.
 
@@ -175,7 +175,8 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     runs dry. From then on the live jobs are packed into half as many slots whenever they fit
     (`slot_widths`), so the chunk's last, longest jobs do not keep a full batch busy. A job's result does
     not depend on its slot or on when it starts: each starts from `init_state` and `step` freezes it
-    once finished.
+    once finished. `extended`: compile the orbital-plus mechanisms in (`simulate.step`); `run` passes
+    whether some config switches one on.
     """
     TRACE_COUNT["chunk"] += 1
     num_configs, num_worlds = params.dt.shape[0], worlds.start.shape[0]
@@ -191,7 +192,7 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     def body(carry):  # the slots' worlds and params are carried: gathered once per refill
         (states, job, world, p), next_job, results, periods = carry
         def period(_, s):  # a job stops at num_steps even inside a block of REFILL_EVERY periods
-            stepped = step(s, world, p)
+            stepped = step(s, world, p, extended)
             return jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s)
 
         states = jax.lax.fori_loop(0, REFILL_EVERY, period, states)
@@ -203,14 +204,14 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
         refill = handing_in & (new_job < live_jobs)
         job = jnp.where(handing_in, jnp.where(refill, new_job, -1), job)
         world, p = inputs(job)
-        states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), init_state(world, p), states)
+        states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), init_state(world, p, extended), states)
         next_job = next_job + jnp.sum(handing_in, dtype=jnp.int32)
         return (states, job, world, p), next_job, results, periods + REFILL_EVERY
 
     widths = slot_widths(slots, min_slots)
     job = jnp.where(jnp.arange(slots) < live_jobs, jnp.arange(slots), -1)
     world, p = inputs(job)
-    states = init_state(world, p)
+    states = init_state(world, p, extended)
     blank = jax.tree.map(lambda x: jnp.zeros((jobs,), x.dtype), outcome(states, world, p))
     carry = ((states, job, world, p), jnp.minimum(slots, live_jobs).astype(jnp.int32), blank, jnp.int32(0))
     periods = []
@@ -238,14 +239,14 @@ def _pad(batch: World, size: int) -> World:
 
 
 @functools.lru_cache(maxsize=None)
-def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int):
+def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, extended: bool):
     """`evaluate_chunk` on `devices` devices at once: the chunk's worlds are split into one queue per
     device along a 1-D mesh (`shard_map`), each device running its own loop with no communication."""
     mesh = jax.make_mesh((devices,), ("worlds",), axis_types=(jax.sharding.AxisType.Auto,),
                          devices=jax.local_devices()[:devices])
 
     def per_device(worlds, params, num_valid):
-        out, periods = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots, min_slots)
+        out, periods = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots, min_slots, extended)
         return jax.tree.map(lambda a: a[None], out), periods[None]
 
     spec = P("worlds")
@@ -289,7 +290,7 @@ def run(
     params = jax.tree.map(jnp.asarray, stack_params(configs, dtype))
     part = -(-chunk // devices)  # worlds per device and chunk
     width = min(slots, part * len(configs))
-    evaluate = _sharded_chunk(devices, num_steps, width, min_slots)
+    evaluate = _sharded_chunk(devices, num_steps, width, min_slots, uses_plus(params))
     widths = np.array(slot_widths(width, min_slots))
 
     results = {name: [] for name in OUTCOME_NAMES}
