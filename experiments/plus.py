@@ -59,16 +59,16 @@ def targets_table(summaries: dict) -> str:
 
 
 def ablation_table(summaries: dict) -> str:
-    """One row per mechanism switched off (both activations), per family: success, collision, SPL and
-    the paired gain, beside the full orbital-plus."""
-    lines = ["| family | switched off | orbital success | collision | SPL | reactive success | mean of gains | "
-             "gain of mean times |", "|" + " --- |" * 8]
+    """One row per mechanism switched off (both activations), per family: success, collision and the
+    paired gain, beside the full orbital-plus."""
+    lines = ["| family | switched off | orbital success | collision | reactive success | mean of gains | "
+             "gain of mean times |", "|" + " --- |" * 7]
     for family, s in summaries.items():
         for ablation in ABLATIONS:
             o, r = s["configs"]["orbital-plus" + ablation], s["configs"]["reactive-plus" + ablation]
             p = s["paired"].get("plus" + ablation, {})
             lines.append(f"| {family} | {ablation[4:] or '(none: orbital-plus)'} | {_pct(o['success_rate'])} | "
-                         f"{_pct(o['collision_rate'])} | {_spl(o)} | {_pct(r['success_rate'])} | "
+                         f"{_pct(o['collision_rate'])} | {_pct(r['success_rate'])} | "
                          f"{_ci(p, 'mean_gain', 'ci95')} | {_ci(p, 'gain_of_means', 'gain_of_means_ci95')} |")
     return "\n".join(lines)
 
@@ -103,7 +103,7 @@ def group_shapes(num_worlds: int = 1000) -> str:
             circle |= bool(np.any(np.hypot(*(ends - centre).T) <= radius))
             axes = np.linalg.eigh(np.cov((m[:, :2] - centre).T))[1]
             local = (m[:, :2] - centre) @ axes
-            half = np.abs(local).max(axis=0) + m[:, 2]
+            half = np.max(np.abs(local) + m[:, 2:3], axis=0)
             scale = np.max(np.hypot(*(local / half).T) + m[:, 2] / half.min())
             a, b = scale * half + grow
             q = (ends - centre) @ axes

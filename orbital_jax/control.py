@@ -12,7 +12,7 @@ import jax
 import jax.numpy as jnp
 
 from . import trig
-from .safe import safe_divide
+from .safe import safe_divide, safe_hypot
 
 CLOCKWISE = 1.0
 COUNTER_CLOCKWISE = -1.0
@@ -65,7 +65,7 @@ def tangent_approach(rel, heading, rc, direction, params, k_p):
     continuous with the cycle's heading on the orbit. With u the unit vector toward the centre, ṗ = v h
     and q the tangent point: φ̇ = −(u × ṗ)/|rel| and β̇ = R_c (u · ṗ)/(|rel| |p − q|). Returns (w, θ_e)
     of w = θ̇_d + K_p θ_e (`tangent_approach` in `Params`; meaningful only outside the orbit)."""
-    d = jnp.sqrt(rel[0] * rel[0] + rel[1] * rel[1])
+    d = safe_hypot(rel[0], rel[1])
     outside = d > rc
     d = jnp.where(outside, d, 1.0)
     reach = jnp.sqrt(jnp.where(outside, d * d - rc * rc, 1.0))  # |p − q|, q the tangent point

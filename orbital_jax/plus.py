@@ -80,7 +80,7 @@ def tangent_point_cost(p, target, centre, radius):
     rx, ry = centre[0] - p[0], centre[1] - p[1]
     d = safe_hypot(rx, ry)
     outside = d > radius
-    reach = jnp.sqrt(jnp.where(outside, d * d - radius * radius, 0.0))  # |p − q|
+    reach = jnp.where(outside, jnp.sqrt(jnp.where(outside, d * d - radius * radius, 1.0)), 0.0)  # |p − q|
     # q = p + reach · R(±β) (rel / d), with cos β = reach / d and sin β = radius / d.
     c, s = safe_divide(reach, d), safe_divide(radius, d)
     ux, uy = safe_divide(rx, d), safe_divide(ry, d)
@@ -123,25 +123,6 @@ def not_passed(p, world: World):
     return (p[0] - cx) * (world.target[0] - cx) + (p[1] - cy) * (world.target[1] - cy) <= 0
 
 
-def outermost_cycle(p, world: World, geom: Geometry, k, direction, rc):
-    """The member of k's group, among k and those whose attractive-phase orbit (radius `rc`, per
-    obstacle) holds p, whose limit-cycle field at p turns farthest outward: farthest counter-clockwise
-    from k's field when circling clockwise (the group on the robot's right), farthest clockwise when
-    circling counter-clockwise. Angles are compared by a monotone pseudo-angle (no arctangent)."""
-    rx, ry = p[0] - world.obstacles[:, 0], p[1] - world.obstacles[:, 1]
-    s = rc * rc - rx * rx - ry * ry
-    fx, fy = direction * ry + rx * s, -direction * rx + ry * s  # eqs. 5–6 for every obstacle
-    gx, gy = selection.pick(fx, k), selection.pick(fy, k)
-    cross, dot = gx * fy - gy * fx, gx * fx + gy * fy
-    # Pseudo-angle of f from k's field, increasing with the angle over (−π, π]: sign(cross)(1 − cos).
-    cosine = safe_divide(dot, safe_hypot(gx, gy) * safe_hypot(fx, fy), 1.0)
-    turn = jnp.where(cross < 0, -1.0, 1.0) * (1.0 - cosine)
-    index = jnp.arange(world.valid.shape[0]).reshape((-1,) + (1,) * (world.valid.ndim - 1))
-    members = world.valid & (geom.group == selection.pick(geom.group, k)) & ((s >= 0) | (index == k))
-    score = jnp.where(members, direction * turn, -jnp.inf)
-    return selection.first_index(score == jnp.max(score, axis=0))
-
-
 def safe_speed(v, w, p, heading, direction, world: World, params: Params):
     """Step 9b: |v| bounded so that the Euler step p + v dt h ends outside every obstacle disc inflated by
     R_R, with `pass_clearance`/4 to spare (the step is a straight segment, so it then never crosses one):
@@ -157,7 +138,7 @@ def safe_speed(v, w, p, heading, direction, world: World, params: Params):
     c = rx * rx + ry * ry - rho * rho  # > 0 outside the disc
     disc = b * b - c
     hits = world.valid & (b > 0) & (disc > 0) & (c > 0)
-    entry = jnp.where(hits, b - jnp.sqrt(jnp.where(hits, disc, 0.0)), jnp.inf)
+    entry = jnp.where(hits, b - jnp.sqrt(jnp.where(hits, disc, 1.0)), jnp.inf)
     first = jnp.min(entry, axis=0)
     v_safe = jnp.maximum(first - 0.25 * params.pass_clearance, 0.0) / params.dt
     blocked = jnp.abs(v) > v_safe
@@ -165,7 +146,10 @@ def safe_speed(v, w, p, heading, direction, world: World, params: Params):
     ux, uy = selection.pick(rx, j), selection.pick(ry, j)  # toward the blocking centre (length irrelevant)
     across = heading[0] * uy - heading[1] * ux  # > 0: the centre lies on the robot's left
     side = jnp.where(direction != 0, direction, jnp.where(across < 0, CLOCKWISE, COUNTER_CLOCKWISE))
-    tx, ty = -side * uy, side * ux  # the tangent keeping the disc on the right (side +1) or left (−1)
+    # The tangent keeping the disc on the right (side +1) or left (−1); the heading itself where the robot
+    # stands on the blocking centre (never blocked there: it is inside that disc), so atan2 stays regular.
+    on_centre = (ux == 0) & (uy == 0)
+    tx, ty = jnp.where(on_centre, heading[0], -side * uy), jnp.where(on_centre, heading[1], side * ux)
     turn = trig.atan2(heading[0] * ty - heading[1] * tx, heading[0] * tx + heading[1] * ty) / params.dt
     w_slide = jnp.clip(turn, -params.w_max, params.w_max)
     return sign * jnp.minimum(jnp.abs(v), v_safe), jnp.where(blocked, w_slide, w)

@@ -278,24 +278,6 @@ def lookahead_direction(p, scene: Scene, geom: Geometry, k: int, params: Params,
     return 1 if costs[1] < costs[-1] else -1
 
 
-def outermost_cycle(p, scene: Scene, geom: Geometry, k: int, direction: int, rc: dict[int, float]) -> int:
-    """Among k and the members of its group whose attractive orbit (radius rc[i]) holds p, the one whose
-    limit-cycle field (eqs. 5-6) at p turns farthest counter-clockwise from k's (clockwise circling; the
-    farthest clockwise when circling counter-clockwise); ties to the lowest index."""
-    fields = {i: limit_cycle(p[0] - cx, p[1] - cy, rc[i], direction) for i, cx, cy, _ in scene.obstacles}
-    inside = {i for i, cx, cy, _ in scene.obstacles if math.hypot(p[0] - cx, p[1] - cy) <= rc[i]}
-    gx, gy = fields[k]
-    best, best_turn = k, 0.0
-    for i in sorted(fields):
-        if geom.group[i] != geom.group[k] or (i not in inside and i != k):
-            continue
-        fx, fy = fields[i]
-        turn = direction * math.atan2(gx * fy - gy * fx, gx * fx + gy * fy)
-        if turn > best_turn or (turn == best_turn and i < best):
-            best, best_turn = i, turn
-    return best
-
-
 def tangent_approach(p, theta: float, centre, rc: float, direction: int, params: Params, k_p: float):
     """Outside the orbit (|p − c| > R_c): θ_d = φ + direction · asin(R_c/d), φ the bearing of the centre,
     d its distance (the line tangent to the orbit); θ̇_d = φ̇ + direction · β̇ along ṗ = speed (cos θ,
@@ -392,10 +374,6 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
         side = 1 if y_o >= 0.0 else -1
         fresh = lookahead_direction(p, scene, geom, k, params, side) if params.lookahead else side
         direction = state.direction if params.rule2 and state.avoiding and carried else fresh
-        if params.outermost_cycle:
-            rc_attract = {i: c.r_infl - (xi[i] if params.rule3 else 0.0) for i, c in perceptions.items()}
-            k = outermost_cycle(p, scene, geom, k, direction, rc_attract)
-            x_o = obstacle_frame(p, obstacles[k][:2], target)[0]
         if params.group_phase and any(
                 geom.group[i] == geom.group[k] and i != k and c.d_seg <= c.r_infl
                 and not_passed(p, obstacles[i], target) for i, c in perceptions.items()):

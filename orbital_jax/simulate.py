@@ -91,21 +91,14 @@ def _period(state: State, world: World, params: Params, extended: bool):
     side = orbital.side_of(y_o)
     fresh = switch(params.lookahead, lambda: plus.lookahead_direction(p, world, geometry, k, params, side), side)
     direction = orbital.limit_cycle_direction(fresh, state.avoiding, state.direction, params.rule2, carried)
-    xi_k = params.xi
+    xi_k = selection.pick(xi, k) if extended else params.xi
     if extended:
-        # The outermost cycle: inside the lens of two orbits of one group, follow the member whose cycle
-        # turns outward most (the next arc of the group's boundary in this direction), not the nearest.
-        rc_attract = r_infl - jnp.where(params.rule3, xi, 0.0)
-        k = switch(params.outermost_cycle, lambda: plus.outermost_cycle(p, world, geometry, k, direction, rc_attract), k)
-        centre, r_infl_k, xi_k = (selection.pick(a, k) for a in (world.obstacles[:, :2], r_infl, xi))
-        x_o = orbital.obstacle_frame(p, centre, world.target)[0]
         # The group's phase: past k (x_O > 0), the cycle opens only once no other member of its group
         # that the robot has not passed yet constrains the way to the target; until then the robot stays
         # on the orbit (attractive phase).
         blocked = jnp.any(plus.members(world, geometry, k, exclude_k=True) & (d_seg <= r_infl)
                           & plus.not_passed(p, world), axis=0)
         x_o = switch(params.group_phase & blocked, lambda: jnp.minimum(x_o, 0.0), x_o)
-        same_obstacle = state.avoiding & (state.obstacle == k)
     rc = orbital.limit_cycle_radius(x_o, r_infl_k, same_obstacle, state.rc, xi_k, params)
 
     # One sine and cosine of θ per period: the barrier makes XLA compute them once; without it XLA copies

@@ -53,7 +53,6 @@ class Params:
     # The mechanisms of orbital-plus (docs/method.md, "Beyond the paper"), all off in the paper's modes.
     tangent_orbits: Array = False  # margins reduced so the orbits of obstacles the robot can pass between are at most tangent
     group_rule2: Array = False  # Rule 2 keeps the direction only across obstacles of one group (gaps narrower than the robot)
-    outermost_cycle: Array = False  # inside the lens of two orbits of a group, follow the one turning outward most
     group_phase: Array = False  # the repulsive phase waits until no other member of the group constrains the way
     lookahead: Array = False  # a fresh direction goes round the group on the side of the shorter way to the target
     tangent_approach: Array = False  # outside the orbit, head for its tangent point instead of the cycle's field
@@ -74,11 +73,11 @@ class Params:
 PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
 FLAG_NAMES: tuple[str, ...] = ("orbital", "rule2", "rule3", "rule1_edge", "rule2_overlap", "attraction_saturated",
                                "avoidance_constant_speed", "stop_on_collision", "tangent_orbits", "group_rule2",
-                               "outermost_cycle", "group_phase", "lookahead", "tangent_approach",
+                               "group_phase", "lookahead", "tangent_approach",
                                "safe_tracking")
 
 # The mechanisms of orbital-plus (`plus`, docs/method.md "Beyond the paper"), each a switch above.
-PLUS_MECHANISMS: tuple[str, ...] = ("tangent_orbits", "group_rule2", "outermost_cycle", "group_phase", "lookahead",
+PLUS_MECHANISMS: tuple[str, ...] = ("tangent_orbits", "group_rule2", "group_phase", "lookahead",
                                     "tangent_approach", "safe_tracking")
 
 

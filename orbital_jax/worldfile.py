@@ -21,7 +21,7 @@ from .types import FLAG_NAMES, PARAM_NAMES, Params, World, make_world, stack_wor
 
 WORLD_FIELDS = {"id", "start", "heading", "target", "target_radius", "obstacles", "meta"}
 POSITIVE_PARAMS = {"dt", "t_max", "speed", "v_max", "w_max", "k", "k_p", "l1", "target_radius"}
-NON_NEGATIVE_PARAMS = {"robot_radius", "margin", "xi", "rc_growth"}
+NON_NEGATIVE_PARAMS = {"robot_radius", "margin", "xi", "rc_growth", "pass_clearance"}
 
 
 class WorldFileError(ValueError):

@@ -292,7 +292,7 @@ def test_constant_avoidance_keeps_v_at_speed_while_avoiding(readings):
 # on worlds of every family (the one compiled program of this module)
 # --------------------------------------------------------------------------------------------------
 
-PLUS_MODES = ("orbital-plus", "reactive-plus", "orbital-plus-no-tangent-approach", "orbital-plus-no-outermost-cycle")
+PLUS_MODES = ("orbital-plus", "reactive-plus", "orbital-plus-no-tangent-approach", "orbital-plus-no-group-phase")
 PLUS_PAPER_WORLDS = 13  # followed by the three traps: 16 worlds × 4 modes, the NUM_WORLDS rows of `_batched`
 
 
