@@ -31,7 +31,7 @@ from matplotlib.patches import Circle, FancyArrowPatch, Patch
 from . import control, orbital
 from .perception import influence_radius
 from .report import NUMBER_COLUMNS, ORACLE_COLUMNS, OUTCOME_COLUMNS
-from .simulate import rollout
+from .simulate import rollout, uses_plus
 from .types import Outcome, Params, Trajectory, World, make_world, num_steps_for, stack_worlds
 
 BATCH = 16  # runs per compiled batch (shorter lists are padded by repeating the last run)
@@ -75,10 +75,10 @@ class Run:
         return np.arange(len(self.path())) * self.dt
 
 
-@partial(jax.jit, static_argnames=("num_steps",))
-def _batched_rollout(worlds: World, params: Params, num_steps: int):
+@partial(jax.jit, static_argnames=("num_steps", "extended"))
+def _batched_rollout(worlds: World, params: Params, num_steps: int, extended: bool):
     TRACE_COUNT["batch"] += 1
-    return jax.vmap(lambda w, p: rollout(w, p, num_steps, record=True))(worlds, params)
+    return jax.vmap(lambda w, p: rollout(w, p, num_steps, record=True, extended=extended))(worlds, params)
 
 
 def _stack_params(params: Sequence[Params]) -> Params:
@@ -100,7 +100,7 @@ def simulate(runs: Sequence[tuple[World, Params]], num_steps: int | None = None)
         padded = part + [part[-1]] * (BATCH - len(part))
         worlds = stack_worlds([w for w, _ in padded], num_slots=slots)
         params = _stack_params([p for _, p in padded])
-        out, traj = jax.device_get(_batched_rollout(worlds, params, num_steps))
+        out, traj = jax.device_get(_batched_rollout(worlds, params, num_steps, uses_plus(params)))
         for i, (world, p) in enumerate(part):
             pick = lambda tree, i=i: jax.tree.map(lambda a: np.asarray(a)[i], tree)  # noqa: E731
             results.append(Run(world, p, pick(out), pick(traj)))

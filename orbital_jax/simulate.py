@@ -28,9 +28,9 @@ from .metrics import fold_clearance, initial_metrics, outcome, update_metrics
 from .types import PLUS_MECHANISMS, Outcome, Params, State, Trajectory, World
 
 
-def init_state(world: World, params: Params, extended: bool = True) -> State:
+def init_state(world: World, params: Params, extended: bool | None = None) -> State:
     """State at t = 0: the start pose, no controller history, and the world's `plus.geometry` (`extended`,
-    static; otherwise a placeholder, see `step`)."""
+    static, default `uses_plus(params)`; otherwise a placeholder, see `step`)."""
     dtype = jnp.result_type(world.start)
     pose = jnp.concatenate([world.start, world.heading[None]]).astype(dtype)
     zero = jnp.zeros(jnp.shape(world.heading), dtype)
@@ -43,7 +43,7 @@ def init_state(world: World, params: Params, extended: bool = True) -> State:
         direction=zero,
         rc=zero,
         w_prev=zero,
-        geometry=(plus.geometry if extended else plus.no_geometry)(world, params),
+        geometry=(plus.geometry if _extended(extended, params) else plus.no_geometry)(world, params),
         metrics=initial_metrics(world, params),
     )
 
@@ -159,6 +159,10 @@ def uses_plus(params: Params) -> bool:
     return any(isinstance(x, jax.core.Tracer) or bool(np.any(np.asarray(x))) for x in leaves)
 
 
+def _extended(extended: bool | None, params: Params) -> bool:
+    return uses_plus(params) if extended is None else extended
+
+
 def _frozen_record(state: State, world: World, params: Params, record: Trajectory) -> Trajectory:
     """What a finished world records: its frozen pose and no controller."""
     zero = jnp.zeros_like(record.rc)
@@ -188,21 +192,23 @@ def _step_with_record(state: State, world: World, params: Params, extended: bool
     return _select(done, state, new), _select(done | halt, frozen, record)
 
 
-def step(state: State, world: World, params: Params, extended: bool = True) -> State:
+def step(state: State, world: World, params: Params, extended: bool | None = None) -> State:
     """One control period of one world (a finished world is returned unchanged). `extended` (static)
     traces the orbital-plus mechanisms in; without it their switches are ignored, and the period costs
-    the paper's alone (a third of an extended one, docs/benchmarks.md): pass False only for params that
-    switch none of them on (`uses_plus`)."""
+    the paper's alone (a fifth of an extended one, docs/benchmarks.md). The default, `uses_plus(params)`,
+    is False only for params known to switch none of them on; pass False for those under `jit` or `vmap`."""
     done = finished(state, params)
-    new, _, _ = _period(state, world, params, extended)
+    new, _, _ = _period(state, world, params, _extended(extended, params))
     return _select(done, state, new)
 
 
-def rollout(world: World, params: Params, num_steps: int, record: bool = False):
+def rollout(world: World, params: Params, num_steps: int, record: bool = False, extended: bool | None = None):
     """Run one world for `num_steps` periods (`lax.scan`, compiled). Returns its `Outcome`, and with
-    `record=True` also the per-period `Trajectory`. `vmap` it (or use `survey`) for many worlds. The
-    orbital-plus mechanisms are compiled in unless `params` is known to switch none on (`uses_plus`)."""
-    return _rollout(world, params, num_steps, record, uses_plus(params))
+    `record=True` also the per-period `Trajectory`. `vmap` it (or use `survey`) for many worlds.
+    `extended` (static, see `step`) defaults to `uses_plus(params)`: the orbital-plus mechanisms are
+    compiled in unless `params` is known to switch none on; under `vmap` or `jit` params are not known,
+    so pass False there for the paper's modes alone (a fifth of the cost)."""
+    return _rollout(world, params, num_steps, record, _extended(extended, params))
 
 
 @partial(jax.jit, static_argnames=("num_steps", "record", "extended"))

@@ -52,7 +52,8 @@ def batch():
 def jax_outcomes(batch):
     """The JAX batch (vmap of oj.rollout), float64, both modes from one compiled program."""
     with jax.enable_x64(True):
-        run = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, oj.num_steps_for(oj.Params())), in_axes=(0, None)))
+        run = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, oj.num_steps_for(oj.Params()), extended=False),
+                                  in_axes=(0, None)))
         return {orbital: jax.tree.map(np.asarray, run(batch, oj.Params(orbital=orbital)))
                 for orbital in (True, False)}
 

@@ -37,10 +37,11 @@ DECISIONS = ("avoid", "obstacle", "direction")
 
 
 @functools.cache
-def _batched(num_steps):
-    """The recorded rollout vmapped over rows of (world, params), compiled once: every fixture of this
-    module runs NUM_WORLDS rows of 25-slot float64 worlds through it."""
-    return jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, num_steps, record=True)))
+def _batched(num_steps, extended=False):
+    """The recorded rollout vmapped over rows of (world, params), compiled once (and once more with the
+    orbital-plus mechanisms, `extended`): every fixture of this module runs NUM_WORLDS rows of 25-slot
+    float64 worlds through it."""
+    return jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, num_steps, record=True, extended=extended)))
 
 
 def _rows(params_per_row):
@@ -171,7 +172,7 @@ def test_float32_outcomes_match_reference_on_nearly_all_worlds(runs):
     """float32 (the default) against the float64 reference: same reached/collided on ≥ 90 % of worlds."""
     params, n, batch, out64, _ = runs
     batch32 = jax.tree.map(lambda a: a.astype(np.float32) if a.dtype == np.float64 else a, batch)
-    out32 = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, n), in_axes=(0, None)))(batch32, params)
+    out32 = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, n, extended=False), in_axes=(0, None)))(batch32, params)
     same = (np.asarray(out32.reached) == out64.reached) & (np.asarray(out32.collided) == out64.collided)
     print(f"\nfloat32 vs float64 outcome agreement: {same.mean():.1%} of {NUM_WORLDS} worlds")
     assert same.mean() >= 0.9
@@ -289,7 +290,7 @@ def test_constant_avoidance_keeps_v_at_speed_while_avoiding(readings):
 # --------------------------------------------------------------------------------------------------
 # orbital-plus (docs/method.md, "Beyond the paper"): the plus modes and two of their ablations against
 # the reference, on paper worlds and the hand-made traps; and the clearance its safe tracking guarantees,
-# on worlds of every family (the one compiled program of this module)
+# on crowded families (`_batched` with the mechanisms compiled in: this module's second program)
 # --------------------------------------------------------------------------------------------------
 
 PLUS_MODES = ("orbital-plus", "reactive-plus", "orbital-plus-no-tangent-approach", "orbital-plus-no-group-phase")
@@ -307,7 +308,7 @@ def plus_runs():
         batch = jax.tree.map(lambda a, b: np.concatenate([a, b]), paper, traps)
         size = len(batch.heading)
         tiled = jax.tree.map(lambda a: np.concatenate([a] * len(configs)), batch)
-        out, traj = jax.tree.map(np.asarray, _batched(n)(tiled, _rows([c for c in configs for _ in range(size)])))
+        out, traj = jax.tree.map(np.asarray, _batched(n, True)(tiled, _rows([c for c in configs for _ in range(size)])))
     return {m: (configs[j], n, batch) + jax.tree.map(lambda a: a[j * size:(j + 1) * size], (out, traj))
             for j, m in enumerate(PLUS_MODES)}
 
@@ -349,7 +350,7 @@ def crowded():
                                     valid=np.pad(dense.valid, ((0, 0), (0, 1))))  # the 25 slots of `_batched`
         trap = jax.tree.map(np.asarray, worlds.generate(1, np.arange(32), "u-trap", 25))
         batch = jax.tree.map(lambda a, b: np.concatenate([a, b]), dense, trap)
-        out = jax.tree.map(np.asarray, _batched(n)(batch, _rows([params] * 64))[0])
+        out = jax.tree.map(np.asarray, _batched(n, True)(batch, _rows([params] * 64))[0])
     return out
 
 

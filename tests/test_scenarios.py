@@ -24,7 +24,8 @@ CONFIGS = {
     "reactive_no_rule3": P.replace(orbital=False, rule3=False),
 }
 
-_run = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, N), in_axes=(0, None)))
+_run = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, N, extended=False), in_axes=(0, None)))
+_run_plus = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, N, extended=True), in_axes=(0, None)))
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +89,8 @@ def test_every_scenario_output_is_finite(outcomes, label):
 
 # ---------------------------------------------------------------------------------------------------------
 # The hand-made traps (scenarios.TRAPS) under orbital-plus (docs/method.md, "Beyond the paper"), in the
-# compiled program above (the traps padded to the figure worlds' slot count).
+# program of `_run_plus`, the figure worlds' with the mechanisms compiled in (the traps padded to their slot
+# count).
 
 TRAP_MODES = ("orbital", "reactive", "orbital-plus", "reactive-plus")
 
@@ -100,7 +102,7 @@ def traps():
     batch = oj.stack_worlds([make() for make in scenarios.TRAPS.values()], num_slots=slots)
     result = {}
     for mode in TRAP_MODES:
-        out = jax.tree.map(np.asarray, _run(batch, P.replace(**MODES[mode])))
+        out = jax.tree.map(np.asarray, _run_plus(batch, P.replace(**MODES[mode])))
         result[mode] = {name: jax.tree.map(lambda x, i=i: x[i], out) for i, name in enumerate(scenarios.TRAPS)}
     return result
 
