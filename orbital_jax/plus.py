@@ -78,19 +78,20 @@ def tangent_point_cost(p, target, centre, radius):
     (the way leaves the disc on its left, turning clockwise round it, or on its right); both the length
     of the straight way when p lies inside the disc. Returns (cost passing left, cost passing right)."""
     rx, ry = centre[0] - p[0], centre[1] - p[1]
-    d = safe_hypot(rx, ry)
-    outside = d > radius
-    reach = jnp.where(outside, jnp.sqrt(jnp.where(outside, d * d - radius * radius, 1.0)), 0.0)  # |p − q|
-    # q = p + reach · R(±β) (rel / d), with cos β = reach / d and sin β = radius / d.
-    c, s = safe_divide(reach, d), safe_divide(radius, d)
-    ux, uy = safe_divide(rx, d), safe_divide(ry, d)
+    d2 = rx * rx + ry * ry
+    outside = d2 > radius * radius
+    reach = jnp.sqrt(jnp.where(outside, d2 - radius * radius, 1.0))  # |p − q| (outside)
+    # q − p = reach · R(±β) r/d with cos β = reach/d, sin β = radius/d: (reach/d²)(reach r ∓ radius r⊥),
+    # one division for both sides.
+    scale = reach / jnp.where(outside, d2, 1.0)
+    ax, ay = scale * reach * rx, scale * reach * ry  # along the line of sight
+    bx, by = -scale * radius * ry, scale * radius * rx  # across it, to the left
+    ex, ey = target[0] - p[0], target[1] - p[1]
 
     def cost(sign):  # sign +1: q on the left of the line of sight (turn counter-clockwise to it)
-        qx = p[0] + reach * (c * ux - sign * s * uy)
-        qy = p[1] + reach * (sign * s * ux + c * uy)
-        return reach + safe_hypot(target[0] - qx, target[1] - qy)
+        return reach + safe_hypot(ex - ax - sign * bx, ey - ay - sign * by)
 
-    straight = safe_hypot(target[0] - p[0], target[1] - p[1])
+    straight = safe_hypot(ex, ey)
     return jnp.where(outside, cost(1.0), straight), jnp.where(outside, cost(-1.0), straight)
 
 
