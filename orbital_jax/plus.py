@@ -1,13 +1,16 @@
 """The mechanisms of the `orbital-plus` and `reactive-plus` modes (docs/method.md, "Beyond the paper").
 
-Each is a traced switch of `Params`, off in the paper-faithful modes:
+Each is a traced switch of `Params`, off in the paper-faithful modes (`simulate._period` applies them):
 - `tangent_orbits`: neighbouring obstacles the robot can pass between get orbits at most tangent to each
   other (their margin reduced); `geometry` computes the reduced margins once per world.
 - `group_rule2`: obstacles the robot cannot pass between (surface gap < 2 R_R + `pass_clearance`) form a
   group (`geometry`); Rule 2 keeps the direction only across obstacles of one group.
+- `group_phase`: the repulsive phase waits while a member of the group not yet passed (`not_passed`,
+  `members`) constrains the way.
 - `lookahead`: a fresh direction is the side of the whole group that gives the shorter way to the target,
   through the tangent point of its outermost member on that side (`lookahead_direction`), instead of the
   sign of y_O alone.
+- `tangent_approach` (`control.tangent_approach`): outside the orbit, head for its tangent point.
 - `safe_tracking`: a dead-beat heading gain, the bound on w alone during avoidance, and a speed no larger
   than what keeps the next position outside every obstacle (`safe_speed`): the robot never enters an
   obstacle, by construction of the Euler step.
@@ -28,8 +31,8 @@ from .types import Geometry, Params, World
 
 
 def _pairs(world: World):
-    """Centre distances and surface gaps of every pair of obstacles, and which pairs are two valid
-    different obstacles."""
+    """The surface gaps of every pair of obstacles, (N, N, ...), and which pairs are two different valid
+    obstacles."""
     x, y, r = world.obstacles[:, 0], world.obstacles[:, 1], world.obstacles[:, 2]
     d = safe_hypot(x[:, None] - x[None], y[:, None] - y[None])
     n = world.valid.shape[0]
@@ -98,13 +101,13 @@ def tangent_point_cost(p, target, centre, radius):
 def lookahead_direction(p, world: World, geom: Geometry, k, params: Params, tie):
     """The direction round the group of obstacle k that gives the shorter way to the target (PELC*'s
     comparison of both ways, with each way summarised by the tangent point of the group's outermost
-    member on that side): clockwise passes the group on the robot's left; `tie` where both are equal. Each member's disc is its
-    collision disc R_O + R_R; a way's cost is the longest of its members' (the outermost one decides)."""
-    members = world.valid & (geom.group == selection.pick(geom.group, k))
+    member on that side): clockwise passes the group on the robot's left; `tie` where both are equal.
+    Each member's disc is its collision disc R_O + R_R; a way's cost is the longest of its members'."""
+    group = members(world, geom, k)
     left, right = tangent_point_cost(p, world.target, (world.obstacles[:, 0], world.obstacles[:, 1]),
                                      world.obstacles[:, 2] + params.robot_radius)
-    cost_left = jnp.max(jnp.where(members, left, -jnp.inf), axis=0)
-    cost_right = jnp.max(jnp.where(members, right, -jnp.inf), axis=0)
+    cost_left = jnp.max(jnp.where(group, left, -jnp.inf), axis=0)
+    cost_right = jnp.max(jnp.where(group, right, -jnp.inf), axis=0)
     return jnp.where(cost_left < cost_right, CLOCKWISE, jnp.where(cost_right < cost_left, COUNTER_CLOCKWISE, tie))
 
 

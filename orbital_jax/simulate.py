@@ -3,7 +3,9 @@
 `step` follows docs/method.md line by line: perceptions (§2), Algorithm 1, Rule 1, Algorithm 2 with
 eq. 12 and Rules 2–3, the two control laws, saturation, unicycle Euler integration, running metrics.
 It is branch-free (`jnp.where` only, no `lax.cond`), so one compiled program serves every mode and
-ablation, which are traced flags of `Params`.
+ablation, which are traced flags of `Params`. The orbital-plus mechanisms (docs/method.md, "Beyond the
+paper") are compiled in only with the static `extended` (default: when the params switch one on), so
+the paper's modes do not pay for them; within an extended program they are traced flags too.
 
 Every function here takes one world's arrays with its own axes first (x/y components, obstacles) and
 any batch axes after them: a pose is (3,) for one world and (3, slots) for a batch, an obstacle table

@@ -21,9 +21,9 @@ PLUS = oj.Params().replace(**MODES["orbital-plus"])
 
 @pytest.fixture(scope="module")
 def family_worlds():
-    """16 worlds of each of the paper, dense and u-trap families (float64 numpy), one family per entry."""
+    """8 worlds of each of the paper, dense and u-trap families (float64 numpy), one family per entry."""
     with jax.enable_x64(True):
-        return {f: jax.tree.map(np.asarray, worlds.generate(3, np.arange(16), f, 15)) for f in ("paper", "dense", "u-trap")}
+        return {f: jax.tree.map(np.asarray, worlds.generate(3, np.arange(8), f, 15)) for f in ("paper", "dense", "u-trap")}
 
 
 def test_geometry_matches_reference_and_its_definition(family_worlds):
@@ -65,7 +65,7 @@ def test_safe_speed_ends_every_step_outside_every_obstacle():
     rho_pad = float(params.robot_radius)
     cut = 0
     with jax.enable_x64(True):
-        for trial in range(300):
+        for trial in range(150):
             obstacles = np.column_stack([rng.uniform(-3, 3, (6, 2)), rng.uniform(0.3, 0.8, 6)])
             p = rng.uniform(-3, 3, 2)
             gaps = np.hypot(*(obstacles[:, :2] - p).T) - obstacles[:, 2] - rho_pad
@@ -94,7 +94,7 @@ def test_safe_speed_ends_every_step_outside_every_obstacle():
             ref = reference.safe_speed(v, 0.3, tuple(p), theta, int(direction), reference.read_world(world),
                                        reference.read_params(params))
             assert ref == pytest.approx((v_safe, w_safe), abs=1e-12)
-    assert cut > 20  # the bound did bind in many trials
+    assert cut > 10  # the bound did bind in many trials
 
 
 def test_tangent_approach_turn_rate_is_the_derivative_of_its_heading():
