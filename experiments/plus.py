@@ -39,6 +39,18 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _seconds(value) -> str:
+    return "—" if value is None else f"{value:.1f}"
+
+
+def _config(summary: dict, mode: str, study: str) -> dict:
+    """The summary's row of `mode`, or a usage error naming the study (a survey of other modes)."""
+    try:
+        return summary["configs"][mode]
+    except KeyError:
+        raise UsageError(f"{study}: the survey in --out has no mode {mode!r}; run without --plots-only") from None
+
+
 def targets_table(summaries: dict) -> str:
     """Family × mode: success (on passable worlds), collision, time-out, SPL, and the paired gains of each
     activation pair."""
@@ -47,12 +59,12 @@ def targets_table(summaries: dict) -> str:
     gains = ["| family | pair | mean of gains | gain of mean times | orbital faster |", "|" + " --- |" * 5]
     for family, s in summaries.items():
         for mode in TARGET_MODES.split(","):
-            c = s["configs"][mode]
+            c = _config(s, mode, f"targets-{family}")
             lines.append(f"| {family} | {mode} | {_pct(c['success_rate'])} ({_pct(c.get('success_rate_passable'))}) | "
                          f"{_pct(c['collision_rate'])} | {_pct(c['timeout_rate'])} | {_spl(c)} | "
-                         f"{c['time_to_target_mean']:.1f} |")
+                         f"{_seconds(c['time_to_target_mean'])} |")
         for label, pair in (("plus", "orbital-plus : reactive-plus"), ("all worlds", "orbital : reactive")):
-            p = s["paired"][label]
+            p = s["paired"].get(label, {})
             gains.append(f"| {family} | {pair} | {_ci(p, 'mean_gain', 'ci95')} | "
                          f"{_ci(p, 'gain_of_means', 'gain_of_means_ci95')} | {_pct(p.get('orbital_faster'))} |")
     return "\n".join(lines) + "\n\n" + "\n".join(gains)
@@ -65,7 +77,7 @@ def ablation_table(summaries: dict) -> str:
              "gain of mean times |", "|" + " --- |" * 7]
     for family, s in summaries.items():
         for ablation in ABLATIONS:
-            o, r = s["configs"]["orbital-plus" + ablation], s["configs"]["reactive-plus" + ablation]
+            o, r = (_config(s, a + "-plus" + ablation, f"ablation-{family}") for a in ("orbital", "reactive"))
             p = s["paired"].get("plus" + ablation, {})
             lines.append(f"| {family} | {ablation[4:] or '(none: orbital-plus)'} | {_pct(o['success_rate'])} | "
                          f"{_pct(o['collision_rate'])} | {_pct(r['success_rate'])} | "
@@ -120,8 +132,11 @@ def group_shapes(num_worlds: int = 1000) -> str:
 def _failures(folder: str, count: int) -> list[int]:
     """World indices where orbital fails and orbital-plus succeeds: the `count` deepest collisions, then
     the trapped runs that end farthest from the target."""
-    with open(os.path.join(folder, "runs.csv"), encoding="utf-8") as handle:
-        rows = list(csv.DictReader(handle))
+    try:
+        with open(os.path.join(folder, "runs.csv"), encoding="utf-8") as handle:
+            rows = list(csv.DictReader(handle))
+    except OSError as error:
+        raise UsageError(f"{folder}: no runs.csv ({error.strerror}); run without --plots-only") from None
     by_mode = {}
     for row in rows:
         by_mode.setdefault(row["mode"], {})[int(row["world"])] = row
@@ -189,12 +204,9 @@ def _studies(args) -> str:
     modes = ",".join(a + "-plus" + x for x in ABLATIONS for a in ("orbital", "reactive"))
     ablation = {f: survey(args, f"ablation-{f}", ["--modes", modes, "--no-oracle", *flags],
                           worlds=args.ablation_worlds) for f, flags in FAMILIES.items()}
+    tables = ["## Targets\n\n" + targets_table(targets), "## Ablation\n\n" + ablation_table(ablation)]
     figures(os.path.join(args.out, "targets-paper"), args.figures)
-    text = "\n\n".join([
-        "## Targets\n\n" + targets_table(targets),
-        "## Ablation\n\n" + ablation_table(ablation),
-        "## One enclosing shape per group\n\n" + group_shapes(),
-    ]) + "\n"
+    text = "\n\n".join(tables + ["## One enclosing shape per group\n\n" + group_shapes()]) + "\n"
     write_atomic(os.path.join(args.out, "tables.md"), text)
     return text
 

@@ -56,6 +56,8 @@ def survey(args, study: str, flags: list[str], random_worlds: bool = True, world
             return json.load(handle)
     except OSError as error:
         raise UsageError(f"{out}: no survey to plot ({error.strerror}); run without --plots-only") from None
+    except ValueError as error:  # not JSON
+        raise UsageError(f"{out}/summary.json: not a survey summary ({error}); run without --plots-only") from None
 
 
 def wilson(rate: float, n: int, z: float = 1.96) -> tuple[float, float]:

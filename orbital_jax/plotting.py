@@ -86,24 +86,29 @@ def _stack_params(params: Sequence[Params]) -> Params:
 
 
 def simulate(runs: Sequence[tuple[World, Params]], num_steps: int | None = None) -> list[Run]:
-    """Roll out every (world, params) pair with `rollout(record=True)`, `BATCH` at a time through one
-    jitted `vmap` (worlds padded to `NUM_SLOTS` slots, the batch padded by repeating its last run).
+    """Roll out every (world, params) pair with `rollout(record=True)`, `BATCH` at a time through a
+    jitted `vmap`, one for the paper's runs and one for orbital-plus's (worlds padded to `NUM_SLOTS` slots,
+    the batch padded by repeating its last run).
     `num_steps` defaults to the longest `num_steps_for(params)`; each run stops at its own t_max anyway."""
     if not runs:
         return []
     if num_steps is None:
         num_steps = max(num_steps_for(p) for _, p in runs)
     slots = max([NUM_SLOTS] + [w.num_slots for w, _ in runs])
-    results = []
-    for first in range(0, len(runs), BATCH):
-        part = list(runs[first:first + BATCH])
-        padded = part + [part[-1]] * (BATCH - len(part))
-        worlds = stack_worlds([w for w, _ in padded], num_slots=slots)
-        params = _stack_params([p for _, p in padded])
-        out, traj = jax.device_get(_batched_rollout(worlds, params, num_steps, uses_plus(params)))
-        for i, (world, p) in enumerate(part):
-            pick = lambda tree, i=i: jax.tree.map(lambda a: np.asarray(a)[i], tree)  # noqa: E731
-            results.append(Run(world, p, pick(out), pick(traj)))
+    results: list = [None] * len(runs)
+    # The paper's runs and the orbital-plus ones go through separate programs (`simulate.step`'s
+    # `extended`), so that a paper run is the survey's whatever it is drawn beside.
+    for extended in (False, True):
+        order = [i for i, (_, p) in enumerate(runs) if uses_plus(p) == extended]
+        for first in range(0, len(order), BATCH):
+            part = order[first:first + BATCH]
+            padded = part + [part[-1]] * (BATCH - len(part))
+            worlds = stack_worlds([runs[i][0] for i in padded], num_slots=slots)
+            params = _stack_params([runs[i][1] for i in padded])
+            out, traj = jax.device_get(_batched_rollout(worlds, params, num_steps, extended))
+            for row, i in enumerate(part):
+                pick = lambda tree, row=row: jax.tree.map(lambda a: np.asarray(a)[row], tree)  # noqa: E731
+                results[i] = Run(runs[i][0], runs[i][1], pick(out), pick(traj))
     return results
 
 

@@ -145,11 +145,11 @@ def obstacle_frame(p, centre, target) -> tuple[float, float]:
     return x_o, y_o
 
 
-def influences_overlap(a, b, params: Params) -> bool:
+def influences_overlap(a, b, params: Params, margin_a: float | None = None, margin_b: float | None = None) -> bool:
     """Step 5, fig. 7: the circles of influence of obstacles a and b, each (c_x, c_y, R_O), overlap:
-    |c_a − c_b| < R_I,a + R_I,b."""
-    r_a = params.robot_radius + a[2] + params.margin
-    r_b = params.robot_radius + b[2] + params.margin
+    |c_a − c_b| < R_I,a + R_I,b (margins default to params.margin; tangent orbits give each its own)."""
+    r_a = params.robot_radius + a[2] + (params.margin if margin_a is None else margin_a)
+    r_b = params.robot_radius + b[2] + (params.margin if margin_b is None else margin_b)
     return math.hypot(a[0] - b[0], a[1] - b[1]) < r_a + r_b
 
 
@@ -254,6 +254,15 @@ def geometry(scene: Scene, params: Params) -> Geometry:
     return Geometry(group, margin)
 
 
+def orbit_margins(geom: Geometry, params: Params) -> tuple[dict[int, float], dict[int, float]]:
+    """Each obstacle's margin and ξ: the paper's, or with tangent orbits its `geometry` margin m_i and
+    ξ m_i / margin."""
+    if not params.tangent_orbits:
+        return {i: params.margin for i in geom.margin}, {i: params.xi for i in geom.margin}
+    return dict(geom.margin), {i: params.xi * m / params.margin if params.margin != 0 else 0.0
+                               for i, m in geom.margin.items()}
+
+
 def lookahead_direction(p, scene: Scene, geom: Geometry, k: int, params: Params, tie: int) -> int:
     """The side of k's group with the shorter way p → q → T, q the tangent point from p on a member's disc
     R_O + R_R, the longest such way on each side standing for that side: +1 (clockwise) passes the group
@@ -354,9 +363,7 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
         return state, Record(False, -1, 0, 0.0, v1, 0.0, 0.0, 0.0)
     # Steps 1-2: perceptions and Algorithm 1 (tangent orbits: each obstacle's own margin and ξ share).
     obstacles = {i: (cx, cy, ro) for i, cx, cy, ro in scene.obstacles}
-    margin = {i: geom.margin[i] if params.tangent_orbits else params.margin for i in obstacles}
-    xi = {i: (params.xi * margin[i] / params.margin if params.margin != 0 else 0.0) if params.tangent_orbits
-          else params.xi for i in obstacles}
+    margin, xi = orbit_margins(geom, params)
     perceptions = {i: perceive(p, obstacle, target, params, margin[i]) for i, obstacle in obstacles.items()}
     candidates = {i: c for i, c in perceptions.items() if constrained(c, params)}
     avoid = bool(candidates)
@@ -370,7 +377,8 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
             carried = state.obstacle in obstacles and geom.group[state.obstacle] == geom.group[k]
         else:
             carried = (state.obstacle == k or not params.rule2_overlap
-                       or (previous is not None and influences_overlap(obstacles[k], previous, params)))
+                       or (previous is not None
+                           and influences_overlap(obstacles[k], previous, params, margin[k], margin[state.obstacle])))
         side = 1 if y_o >= 0.0 else -1
         fresh = lookahead_direction(p, scene, geom, k, params, side) if params.lookahead else side
         direction = state.direction if params.rule2 and state.avoiding and carried else fresh

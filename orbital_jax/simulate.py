@@ -162,7 +162,17 @@ def uses_plus(params: Params) -> bool:
 
 
 def _extended(extended: bool | None, params: Params) -> bool:
-    return uses_plus(params) if extended is None else extended
+    """`extended`, or `uses_plus(params)` when None; False for params known to switch a mechanism on is
+    refused (the mechanism would silently be left out)."""
+    if extended is None:
+        return uses_plus(params)
+    if not extended and uses_plus(params) and not _traced(params):
+        raise ValueError("extended=False would leave out the orbital-plus mechanisms these params switch on")
+    return extended
+
+
+def _traced(params: Params) -> bool:
+    return any(isinstance(getattr(params, name), jax.core.Tracer) for name in PLUS_MECHANISMS)
 
 
 def _frozen_record(state: State, world: World, params: Params, record: Trajectory) -> Trajectory:
@@ -197,7 +207,7 @@ def _step_with_record(state: State, world: World, params: Params, extended: bool
 def step(state: State, world: World, params: Params, extended: bool | None = None) -> State:
     """One control period of one world (a finished world is returned unchanged). `extended` (static)
     traces the orbital-plus mechanisms in; without it their switches are ignored, and the period costs
-    the paper's alone (a fifth of an extended one, docs/benchmarks.md). The default, `uses_plus(params)`,
+    the paper's alone (about a quarter of an extended one, docs/benchmarks.md). The default, `uses_plus(params)`,
     is False only for params known to switch none of them on; pass False for those under `jit` or `vmap`."""
     done = finished(state, params)
     new, _, _ = _period(state, world, params, _extended(extended, params))
@@ -209,7 +219,7 @@ def rollout(world: World, params: Params, num_steps: int, record: bool = False, 
     `record=True` also the per-period `Trajectory`. `vmap` it (or use `survey`) for many worlds.
     `extended` (static, see `step`) defaults to `uses_plus(params)`: the orbital-plus mechanisms are
     compiled in unless `params` is known to switch none on; under `vmap` or `jit` params are not known,
-    so pass False there for the paper's modes alone (a fifth of the cost)."""
+    so pass False there for the paper's modes alone (about a quarter of the cost)."""
     return _rollout(world, params, num_steps, record, _extended(extended, params))
 
 

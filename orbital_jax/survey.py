@@ -287,11 +287,19 @@ def run(
         raise ValueError(f"chunk, slots and min_slots must be at least 1, got {chunk}, {slots} and {min_slots}")
     if not 1 <= devices <= len(jax.local_devices()):
         raise ValueError(f"--devices {devices}: this process has {len(jax.local_devices())} device(s)")
-    params = jax.tree.map(jnp.asarray, stack_params(configs, dtype))
+    # The paper's configurations and those that switch an orbital-plus mechanism on run as two programs
+    # (`simulate.step`'s `extended`): each family is evaluated on every chunk, and the rows come back in
+    # the configurations' order. The paper's modes so run their own program whatever else is surveyed.
+    families = [[c for c, config in enumerate(configs) if uses_plus(config.params) == extended]
+                for extended in (False, True)]
     part = -(-chunk // devices)  # worlds per device and chunk
-    width = min(slots, part * len(configs))
-    evaluate = _sharded_chunk(devices, num_steps, width, min_slots, uses_plus(params))
-    widths = np.array(slot_widths(width, min_slots))
+    programs = []
+    for extended, members in zip((False, True), families):
+        if members:
+            width = min(slots, part * len(members))
+            params = jax.tree.map(jnp.asarray, stack_params([configs[c] for c in members], dtype))
+            programs.append((members, params, _sharded_chunk(devices, num_steps, width, min_slots, extended),
+                             np.array(slot_widths(width, min_slots))))
 
     results = {name: [] for name in OUTCOME_NAMES}
     bar = tqdm(total=num_worlds, unit="world", disable=not progress, desc="survey")
@@ -301,12 +309,20 @@ def run(
         batch = _pad(_cast(batch, dtype), part * devices)
         split = jax.tree.map(lambda a: a.reshape((devices, part) + a.shape[1:]), batch)
         num_valid = np.clip(len(indices) - part * np.arange(devices), 0, part).astype(np.int32)
-        out, periods = jax.device_get(evaluate(split, params, num_valid))
-        # (devices, configs, part) -> (configs, worlds of the chunk)
-        out = {n: np.moveaxis(np.asarray(getattr(out, n)), 0, 1).reshape(len(configs), -1)[:, : len(indices)]
-               for n in OUTCOME_NAMES}
+        out = {}
+        for members, params, evaluate, widths in programs:
+            got, periods = jax.device_get(evaluate(split, params, num_valid))
+            # (devices, configs, part) -> (configs, worlds of the chunk)
+            got = {n: np.moveaxis(np.asarray(getattr(got, n)), 0, 1).reshape(len(members), -1)[:, : len(indices)]
+                   for n in OUTCOME_NAMES}
+            for n in OUTCOME_NAMES:
+                column = out.setdefault(n, [None] * len(configs))
+                for row, c in enumerate(members):
+                    column[c] = got[n][row]  # back in the configurations' order
+            if stats is not None:
+                stats["slot_steps"] = stats.get("slot_steps", 0) + int(np.sum(periods.astype(np.int64) * widths))
+        out = {n: np.stack(column) for n, column in out.items()}
         if stats is not None:
-            stats["slot_steps"] = stats.get("slot_steps", 0) + int(np.sum(periods.astype(np.int64) * widths))
             stats["live_steps"] = stats.get("live_steps", 0) + int(out["steps"].sum())
         for name in OUTCOME_NAMES:
             results[name].append(out[name])

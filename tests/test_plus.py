@@ -58,8 +58,9 @@ def test_geometry_matches_reference_and_its_definition(family_worlds):
 
 def test_safe_speed_ends_every_step_outside_every_obstacle():
     """Random poses, headings and speeds around random obstacles: the bounded step p → p + v dt h never
-    enters a disc R_O + R_R (checked at 200 points along the segment), its length is cut only where the
-    unbounded one would have entered, and the reference gives the same (v, w)."""
+    enters a disc R_O + R_R (checked at 200 points along the segment); where the speed is not cut, the
+    unbounded step did not enter one and w is untouched; where it is cut, |w| ≤ w_max; and the reference
+    gives the same (v, w)."""
     rng = np.random.default_rng(0)
     params = PLUS
     rho_pad = float(params.robot_radius)

@@ -50,3 +50,26 @@ def test_bad_input_is_one_line(tmp_path, capsys, argv, expect):
     status = plus.main(["--out", str(tmp_path / "out"), "--figures", str(tmp_path / "fig"), *argv])
     err = capsys.readouterr().err.strip()
     assert status == 2 and len(err.splitlines()) == 1 and expect in err, err
+
+
+def test_a_survey_of_other_modes_or_without_runs_is_one_line(tmp_path, capsys):
+    """--plots-only over outputs that are not the study's: one line, exit status 2, no traceback."""
+    import json
+
+    out = tmp_path / "out"
+    for study in ("targets-paper", "targets-sparse", "ablation-paper", "ablation-sparse"):
+        (out / study).mkdir(parents=True)
+        (out / study / "summary.json").write_text(json.dumps({"configs": {}, "paired": {}}))
+    status = plus.main(["--out", str(out), "--figures", str(tmp_path / "fig"), "--plots-only"])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1 and "has no mode 'orbital-plus'" in err, err
+    (out / "targets-paper" / "summary.json").write_text("{not json")
+    status = plus.main(["--out", str(out), "--figures", str(tmp_path / "fig"), "--plots-only"])
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1 and "not a survey summary" in err, err
+
+
+def test_a_mode_without_successes_shows_a_dash_for_its_time():
+    summary = {"configs": {m: {**_config(m, 0.0), "time_to_target_mean": None} for m in plus.TARGET_MODES.split(",")},
+               "paired": {}}
+    assert "| — |" in plus.targets_table({"paper": summary})

@@ -66,12 +66,14 @@ def _world(batch, i):
 
 
 def _margins(state, scene, params):
-    """Distance of every decision quantity to its threshold at a reference state (for near-ties)."""
+    """Distance of every decision quantity of the paper's steps to its threshold at a reference state (for
+    near-ties), with the plus modes' margins and ξ."""
     p, target = state.pose[:2], scene.target
     margins = []
     perceived = {}
+    margin, xi = reference.orbit_margins(reference.geometry(scene, params), params)
     for i, cx, cy, ro in scene.obstacles:
-        q = reference.perceive(p, (cx, cy, ro), target, params)
+        q = reference.perceive(p, (cx, cy, ro), target, params, margin[i])
         perceived[i] = (q, (cx, cy))
         margins.append(abs((q.d_seg if params.orbital else q.d_ro) - q.r_infl))
     candidates = {i: q for i, (q, _) in perceived.items() if reference.constrained(q, params)}
@@ -79,7 +81,7 @@ def _margins(state, scene, params):
         ranked = sorted(q.d_ro - q.r_infl for q in candidates.values())
         if len(ranked) > 1:
             margins.append(ranked[1] - ranked[0])
-        k = reference.rule1(candidates, params)
+        k = reference.rule1(candidates, params, xi)
         x_o, y_o = reference.obstacle_frame(p, perceived[k][1], target)
         margins += [abs(x_o), abs(y_o)]
         if params.rule2_overlap and state.avoiding and state.obstacle != k:
@@ -293,14 +295,19 @@ def test_constant_avoidance_keeps_v_at_speed_while_avoiding(readings):
 # on crowded families (`_batched` with the mechanisms compiled in: this module's second program)
 # --------------------------------------------------------------------------------------------------
 
-PLUS_MODES = ("orbital-plus", "reactive-plus", "orbital-plus-no-tangent-approach", "orbital-plus-no-group-phase")
+PLUS_CONFIGS = {  # the plus modes, one ablation, and tangent orbits under the overlap reading of Rule 2
+    "orbital-plus": MODES["orbital-plus"], "reactive-plus": MODES["reactive-plus"],
+    "orbital-plus-no-tangent-approach": MODES["orbital-plus-no-tangent-approach"],
+    "orbital-plus-no-group-rule2 rule2_overlap": {**MODES["orbital-plus-no-group-rule2"], "rule2_overlap": True},
+}
+PLUS_MODES = tuple(PLUS_CONFIGS)
 PLUS_PAPER_WORLDS = 13  # followed by the three traps: 16 worlds × 4 modes, the NUM_WORLDS rows of `_batched`
 
 
 @pytest.fixture(scope="module")
 def plus_runs():
     """{mode: (params, n, worlds, JAX outcome, JAX trajectory)} for the PLUS_MODES, float64."""
-    configs = [oj.Params().replace(**MODES[m]) for m in PLUS_MODES]
+    configs = [oj.Params().replace(**PLUS_CONFIGS[m]) for m in PLUS_MODES]
     with jax.enable_x64(True):
         n = oj.num_steps_for(oj.Params())
         paper = jax.tree.map(np.asarray, worlds.generate(0, np.arange(PLUS_PAPER_WORLDS), "paper"))

@@ -90,6 +90,20 @@ def test_chunk_size_does_not_change_per_world_results():
         np.testing.assert_array_equal(small[name], large[name], err_msg=name)
 
 
+def test_paper_modes_give_the_same_rows_beside_orbital_plus():
+    """The paper's configurations run their own program (not the orbital-plus one, whose float32 rounding
+    differs) whatever else is surveyed, and every row lands at its configuration."""
+    base = Params(t_max=100.0)
+    make = lambda idx: worlds.generate(3, idx, "paper", 25, base)  # noqa: E731
+    alone = survey.run(make, 30, survey.make_configs(base, ["orbital", "reactive"]), num_steps_for(base),
+                       chunk=64, progress=False)
+    mixed_configs = survey.make_configs(base, ["orbital-plus", "orbital", "reactive-plus", "reactive"])
+    mixed = survey.run(make, 30, mixed_configs, num_steps_for(base), chunk=64, progress=False)
+    for name in alone:
+        np.testing.assert_array_equal(mixed[name][[1, 3]], alone[name], err_msg=name)
+    assert not mixed["collided"][[0, 2]].any()  # the plus rows are the plus modes' (safe tracking)
+
+
 def test_survey_slots_match_one_world_rollouts():
     """The survey steps its slots as one batch, slot axis last (the layout `simulate` takes any batch
     in); every world must come out as its own `rollout` gives it. float64, so that the two compiled
