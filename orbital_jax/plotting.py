@@ -28,7 +28,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, FancyArrowPatch, Patch
 
-from . import control, orbital
+from . import control, orbital, plus
 from .perception import influence_radius
 from .report import NUMBER_COLUMNS, ORACLE_COLUMNS, OUTCOME_COLUMNS
 from .simulate import rollout, uses_plus
@@ -124,13 +124,21 @@ def valid_obstacles(world: World) -> np.ndarray:
     return _np(world.obstacles)[np.asarray(world.valid, bool)]
 
 
+def _influence_radius(world: World, params: Params):
+    """R_I of every slot as the run used it: with tangent orbits (orbital-plus) each obstacle's narrowed
+    margin (`plus.geometry`), else the paper's."""
+    margin = plus.geometry(world, params).margin if bool(np.asarray(params.tangent_orbits)) else None
+    return influence_radius(world, params, margin)
+
+
 def plot_world(ax, world: World, params: Params, robot: bool = True, influence: bool = True,
                numbers: bool = False) -> None:
-    """Obstacles (filled), their circles of influence (dashed, R_I = R_R + R_O + margin), the target
+    """Obstacles (filled), their circles of influence (dashed, R_I = R_R + R_O + margin, narrowed with
+    tangent orbits), the target
     (a circle of radius R_T) and the robot at its start (its bounding circle R_R and its heading)."""
     valid = np.asarray(world.valid, bool)
     obstacles = _np(world.obstacles)[valid]
-    r_infl = _np(influence_radius(world, params))[valid]
+    r_infl = _np(_influence_radius(world, params))[valid]
     for j, ((x, y, r), ri) in enumerate(zip(obstacles, r_infl)):
         ax.add_patch(Circle((x, y), r, facecolor="0.45", edgecolor="0.15", lw=0.8, zorder=2))
         if influence:
