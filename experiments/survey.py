@@ -54,6 +54,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="world i is drawn from fold_in(key(seed), i); also seeds the bootstrap (default 0)")
     p.add_argument("--modes", default="orbital,reactive",
                    help=f"comma-separated configurations, of: {', '.join(MODES)} (default orbital,reactive)")
+    p.add_argument("--pair", action="append", default=[], metavar="A:B",
+                   help="compute the paired time gain 1 − T_A/T_B of mode A over mode B (both in --modes) on "
+                        "the worlds both reach; several --pair flags for several pairs (default: each "
+                        "orbital… mode against the reactive… mode of the same suffix)")
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="set a Params field; wins over the world file's params")
     p.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
@@ -174,6 +178,9 @@ def _configure(args) -> Plan:
     if args.family not in worlds.FAMILIES:
         raise UsageError(f"--family {args.family!r}: choose one of {', '.join(worlds.FAMILIES)}")
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    args.pairs = [_pair(text, modes) for text in args.pair]
+    if len(set(args.pairs)) < len(args.pairs):
+        raise UsageError("--pair: a pair is given twice")
     base = Params()
     if args.worlds_file:
         overrides, raw_worlds = parse(read(args.worlds_file), source=args.worlds_file)
@@ -312,6 +319,33 @@ def _world_at(batch, i):
     return jax.tree.map(lambda a: np.asarray(a)[i], batch)
 
 
+def _pair(text: str, modes: list[str]) -> tuple[str, str]:
+    """The (A, B) of `--pair A:B`, both modes of the run and different."""
+    a, colon, b = text.partition(":")
+    if not colon or not a.strip() or not b.strip():
+        raise UsageError(f"--pair {text!r}: expected A:B, two modes of --modes")
+    a, b = a.strip(), b.strip()
+    missing = [m for m in (a, b) if m not in modes]
+    if missing:
+        raise UsageError(f"--pair {text}: {missing[0]!r} is not one of --modes ({', '.join(modes)})")
+    if a == b:
+        raise UsageError(f"--pair {text}: a mode against itself")
+    return a, b
+
+
+def _pairs(modes: dict, pairs) -> list[tuple[str, int, int]]:
+    """(label, index of A, index of B) of the paired comparisons at one point: the `--pair` ones, labelled
+    "A:B", or by default each orbital<suffix> mode against reactive<suffix>, labelled by the suffix."""
+    if pairs:
+        return [(f"{a}:{b}", modes[a], modes[b]) for a, b in pairs]
+    found = []
+    for mode, o in modes.items():
+        variant = mode[len("orbital"):]
+        if mode.startswith("orbital") and "reactive" + variant in modes:
+            found.append((variant.strip("-"), o, modes["reactive" + variant]))
+    return found
+
+
 def _summary(plan: Plan, results, fig11_gain, args, wall) -> dict:
     import jax
 
@@ -329,16 +363,13 @@ def _summary(plan: Plan, results, fig11_gain, args, wall) -> dict:
     by_point = {}
     for c, config in enumerate(configs):
         by_point.setdefault(config.sweep, {})[config.mode] = c
-    for point, modes in by_point.items():  # orbital<variant> against reactive<variant>, at every point
-        for mode, o in modes.items():
-            variant = mode[len("orbital"):]
-            r = modes.get("reactive" + variant)
-            if not mode.startswith("orbital") or r is None:
-                continue
+    for point, modes in by_point.items():  # the pairs (`_pairs`) at every point
+        for name, o, r in _pairs(modes, args.pairs):
             both = results["reached"][o] & results["reached"][r]
-            label = " ".join([variant.strip("-")] * bool(variant) + [f"{k}={v:.10g}" for k, v in point]) or "all worlds"
-            summary["paired"][label] = paired_gain(results["time_to_target"][o],
-                                                   results["time_to_target"][r], both, seed=args.seed)
+            label = " ".join([name] * bool(name) + [f"{k}={v:.10g}" for k, v in point]) or "all worlds"
+            summary["paired"][label] = {"modes": [configs[o].mode, configs[r].mode],
+                                        **paired_gain(results["time_to_target"][o], results["time_to_target"][r],
+                                                      both, seed=args.seed)}
     summary.update(
         fig11_gain=fig11_gain,
         run={

@@ -172,12 +172,18 @@ def summary_table(summary: dict) -> str:
                          f"{f['trapped']} trapped")
     lines.append(f"paper (§VI): success {_pct(PAPER['success_rate'])} in every run")
     for name, p in summary.get("paired", {}).items():
+        first, second = p.get("modes", ("orbital", "reactive"))
+        paper_pair = first.startswith("orbital") and second == "reactive" + first[len("orbital"):]
+        if paper_pair:  # the activation rules, as the paper names them
+            first, second = "orbital", "reactive"
         ci, cm = p["ci95"], p.get("gain_of_means_ci95")
         ours = "—" if p["mean_gain"] is None else (
             f"mean of gains {_pct(p['mean_gain'])} [95 % CI {_pct(ci[0])}, {_pct(ci[1])}], gain of mean times "
             f"{_pct(p.get('gain_of_means'))} [{_pct(cm and cm[0])}, {_pct(cm and cm[1])}] on "
-            f"{p['worlds_both_reached']} worlds, orbital faster in {_pct(p['orbital_faster'])}")
-        lines.append(f"time gain orbital vs reactive ({name}): ours {ours}; paper {_pct(PAPER['mean_gain'])}")
+            f"{p['worlds_both_reached']} worlds, {first} faster in {_pct(p['orbital_faster'])}")
+        # The paper's 6 % compares orbital with reactive activation: beside those pairs only.
+        paper = f"; paper {_pct(PAPER['mean_gain'])}" if paper_pair else ""
+        lines.append(f"time gain {first} vs {second} ({name}): ours {ours}{paper}")
     if summary.get("fig11_gain") is not None:
         lines.append(f"time gain on the fig. 11 world: ours {_pct(summary['fig11_gain'])}; "
                      f"paper {_pct(PAPER['fig11_gain'])}")

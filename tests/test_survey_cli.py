@@ -224,3 +224,22 @@ def test_summary_is_strict_json_with_an_unbounded_family(tmp_path):
     text = (tmp_path / "out" / "summary.json").read_text()
     summary = json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in summary.json"))
     assert summary["configs"]["orbital max_overlap=inf"]["family"]["max_overlap"] == "inf"
+
+
+def test_pair_computes_the_gain_of_the_first_mode_over_the_second(tmp_path):
+    """--pair reactive:orbital replaces the default pair: its mean gain is the mean of 1 − T_reactive /
+    T_orbital over the worlds both reach (runs.csv), and the summary names the two modes."""
+    out = tmp_path / "out"
+    assert cli.main(["--out", str(out), "--worlds", "12", "--modes", "orbital,reactive", "--no-progress",
+                     "--no-oracle", "--pair", "reactive:orbital"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary["paired"]) == ["reactive:orbital"]
+    pair = summary["paired"]["reactive:orbital"]
+    assert pair["modes"] == ["reactive", "orbital"]
+    times = {}
+    for row in report.read_csv(str(out / "runs.csv")):
+        if row["reached"] == "1":
+            times.setdefault(row["world"], {})[row["mode"]] = float(row["time_to_target"])
+    gains = [1 - t["reactive"] / t["orbital"] for t in times.values() if len(t) == 2]
+    assert pair["worlds_both_reached"] == len(gains) > 0
+    assert pair["mean_gain"] == pytest.approx(sum(gains) / len(gains), abs=1e-6)
