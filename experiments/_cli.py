@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import sys
 
 
 class UsageError(Exception):
@@ -47,3 +48,26 @@ def run_survey_quietly(argv: list[str]) -> None:
         status = survey.main(argv)
     if status != 0:
         raise RuntimeError(f"orbital-survey failed with status {status}")
+
+
+def run_study(prog: str, parser: argparse.ArgumentParser, argv, check, studies) -> int:
+    """The main of a study command (orbital-reproduction, orbital-plus-study): parse `argv`, `check(args)`
+    (raises UsageError), check --out and --figures, run `studies(args)` and print the tables it returns.
+    Bad input is one line on stderr and exit status 2, a failed survey 1, an interrupt 130."""
+    try:
+        args = parser.parse_args(argv)
+        check(args)
+        check_out_dir(args.out, "--out")
+        check_out_dir(args.figures, "--figures")
+        text = studies(args)
+    except UsageError as error:
+        print(f"{prog}: error: {error}", file=sys.stderr)
+        return 2
+    except RuntimeError as error:  # a survey failed: it said why on stderr
+        print(f"{prog}: error: {error}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"{prog}: interrupted; finished surveys are kept in --out", file=sys.stderr)
+        return 130
+    print(text)
+    return 0

@@ -83,13 +83,6 @@ def bench_reference(batch, configs, count, repeat=1):
             "rate": live / wall}
 
 
-def numpy_baseline_runs(params) -> bool:
-    """Whether the NumPy baseline implements `params` (the paper's modes and readings, no plus mechanism)."""
-    from orbital_jax.types import PLUS_MECHANISMS
-
-    return not any(bool(np.any(getattr(params, name))) for name in PLUS_MECHANISMS)
-
-
 def bench_numpy(batch, configs, num_steps, repeat=1):
     from orbital_jax import numpy_baseline
 
@@ -317,11 +310,12 @@ def main(argv=None) -> int:
         jax, base, num_steps, configs, worlds = _setup(args.modes.split(","))
         table_modes = [m for m in args.mode_table.split(",") if m]
         from orbital_jax import survey
+        from orbital_jax.simulate import uses_plus
 
         survey.make_configs(base, table_modes) if table_modes else None
-        paper_only = [c.mode for c in configs if not numpy_baseline_runs(c.params)]
-        if paper_only:
-            raise UsageError(f"--modes {paper_only[0]}: the NumPy baseline runs the paper's modes only; time "
+        plus_modes = [c.mode for c in configs if uses_plus(c.params)]
+        if plus_modes:
+            raise UsageError(f"--modes {plus_modes[0]}: the NumPy baseline runs the paper's modes only; time "
                              f"it with --mode-table")
     except (UsageError, ValueError) as error:
         print(f"orbital-bench: error: {error}", file=sys.stderr)

@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from experiments._cli import Parser, UsageError, check_out_dir
+from experiments._cli import Parser, UsageError, run_study
 from experiments.reproduction import _ci, _pct, _spl, survey
 from orbital_jax.types import PLUS_MECHANISMS
 
@@ -172,29 +172,13 @@ def figures(folder: str, figures_dir: str) -> list[str]:
     return paths
 
 
+def _check(args) -> None:
+    if min(args.worlds, args.ablation_worlds) < 1:
+        raise UsageError("--worlds and --ablation-worlds must be at least 1")
+
+
 def main(argv=None) -> int:
-    try:
-        args = build_parser().parse_args(argv)
-        if min(args.worlds, args.ablation_worlds) < 1:
-            raise UsageError("--worlds and --ablation-worlds must be at least 1")
-        check_out_dir(args.out, "--out")
-        check_out_dir(args.figures, "--figures")
-    except UsageError as error:
-        print(f"orbital-plus-study: error: {error}", file=sys.stderr)
-        return 2
-    try:
-        text = _studies(args)
-    except UsageError as error:
-        print(f"orbital-plus-study: error: {error}", file=sys.stderr)
-        return 2
-    except RuntimeError as error:  # a survey failed: it said why on stderr
-        print(f"orbital-plus-study: error: {error}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("orbital-plus-study: interrupted; finished surveys are kept in --out", file=sys.stderr)
-        return 130
-    print(text)
-    return 0
+    return run_study("orbital-plus-study", build_parser(), argv, _check, _studies)
 
 
 def _studies(args) -> str:

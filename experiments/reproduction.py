@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from experiments._cli import Parser, UsageError, check_out_dir, run_survey_quietly
+from experiments._cli import Parser, UsageError, run_study, run_survey_quietly
 
 OVERLAPS = "0,0.25,0.5,0.75,1,1.5,2,inf"
 ROBOT_RADII = "0.2,0.4,0.6,0.8,1"
@@ -249,29 +249,13 @@ def fig3_fit() -> str:
     return "\n".join(lines)
 
 
+def _check(args) -> None:
+    if args.worlds < 1:
+        raise UsageError(f"--worlds must be at least 1, got {args.worlds}")
+
+
 def main(argv=None) -> int:
-    try:
-        args = build_parser().parse_args(argv)
-        if args.worlds < 1:
-            raise UsageError(f"--worlds must be at least 1, got {args.worlds}")
-        check_out_dir(args.out, "--out")
-        check_out_dir(args.figures, "--figures")
-    except UsageError as error:
-        print(f"orbital-reproduction: error: {error}", file=sys.stderr)
-        return 2
-    try:
-        text = _studies(args)
-    except UsageError as error:
-        print(f"orbital-reproduction: error: {error}", file=sys.stderr)
-        return 2
-    except RuntimeError as error:  # a survey failed: it said why on stderr
-        print(f"orbital-reproduction: error: {error}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print("orbital-reproduction: interrupted; finished surveys are kept in --out", file=sys.stderr)
-        return 130
-    print(text)
-    return 0
+    return run_study("orbital-reproduction", build_parser(), argv, _check, _studies)
 
 
 def _studies(args) -> str:

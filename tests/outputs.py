@@ -1,5 +1,5 @@
-"""What every test that checks outputs for NaN shares: an `Outcome`'s event times are NaN exactly where
-the event did not happen, and every other output is finite."""
+"""What tests of outputs share: an `Outcome`'s event times are NaN exactly where the event did not happen,
+and every other output is finite (`badly_formed`); bad input is one line and exit status 2 (`one_error_line`)."""
 
 from __future__ import annotations
 
@@ -25,3 +25,8 @@ def badly_formed(out: Outcome, infinite_clearance: bool = False) -> list[str]:
             bad.append(name)
     return bad
 
+
+def one_error_line(status: int, capsys, expect: str) -> None:
+    """A command's bad input: exit status 2 and one line on stderr that holds `expect`."""
+    err = capsys.readouterr().err.strip()
+    assert status == 2 and len(err.splitlines()) == 1 and expect in err, err

@@ -5,6 +5,7 @@ from __future__ import annotations
 import pytest
 
 from experiments import plus
+from outputs import one_error_line
 
 
 def _config(mode, success):
@@ -47,9 +48,8 @@ def test_group_shapes_reports_group_sizes_and_how_often_a_shape_holds_an_end():
 @pytest.mark.parametrize("argv, expect", [(["--worlds", "0"], "--worlds and --ablation-worlds must be at least 1"),
                                           (["--plots-only"], "no survey to plot")])
 def test_bad_input_is_one_line(tmp_path, capsys, argv, expect):
-    status = plus.main(["--out", str(tmp_path / "out"), "--figures", str(tmp_path / "fig"), *argv])
-    err = capsys.readouterr().err.strip()
-    assert status == 2 and len(err.splitlines()) == 1 and expect in err, err
+    one_error_line(plus.main(["--out", str(tmp_path / "out"), "--figures", str(tmp_path / "fig"), *argv]),
+                   capsys, expect)
 
 
 def test_a_survey_of_other_modes_or_without_runs_is_one_line(tmp_path, capsys):
@@ -60,13 +60,10 @@ def test_a_survey_of_other_modes_or_without_runs_is_one_line(tmp_path, capsys):
     for study in ("targets-paper", "targets-sparse", "ablation-paper", "ablation-sparse"):
         (out / study).mkdir(parents=True)
         (out / study / "summary.json").write_text(json.dumps({"configs": {}, "paired": {}}))
-    status = plus.main(["--out", str(out), "--figures", str(tmp_path / "fig"), "--plots-only"])
-    err = capsys.readouterr().err.strip()
-    assert status == 2 and len(err.splitlines()) == 1 and "has no mode 'orbital-plus'" in err, err
+    argv = ["--out", str(out), "--figures", str(tmp_path / "fig"), "--plots-only"]
+    one_error_line(plus.main(argv), capsys, "has no mode 'orbital-plus'")
     (out / "targets-paper" / "summary.json").write_text("{not json")
-    status = plus.main(["--out", str(out), "--figures", str(tmp_path / "fig"), "--plots-only"])
-    err = capsys.readouterr().err.strip()
-    assert status == 2 and len(err.splitlines()) == 1 and "not a survey summary" in err, err
+    one_error_line(plus.main(argv), capsys, "not a survey summary")
 
 
 def test_a_mode_without_successes_shows_a_dash_for_its_time():

@@ -9,6 +9,7 @@ import pytest
 from experiments import reproduction
 from orbital_jax import Params
 from orbital_jax.worldfile import dumps, loads
+from outputs import one_error_line
 
 
 def test_wilson_interval_holds_the_rate_and_narrows_with_n():
@@ -52,6 +53,5 @@ def test_curve_table_has_one_row_per_point(tmp_path):
 @pytest.mark.parametrize("argv, expect", [(["--worlds", "0"], "--worlds must be at least 1"),
                                           (["--plots-only"], "no survey to plot")])
 def test_bad_input_is_one_line(tmp_path, capsys, argv, expect):
-    status = reproduction.main(["--out", str(tmp_path / "out"), "--figures", str(tmp_path / "fig"), *argv])
-    err = capsys.readouterr().err.strip()
-    assert status == 2 and len(err.splitlines()) == 1 and expect in err, err
+    one_error_line(reproduction.main(["--out", str(tmp_path / "out"), "--figures", str(tmp_path / "fig"), *argv]),
+                   capsys, expect)
