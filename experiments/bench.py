@@ -310,12 +310,13 @@ def main(argv=None) -> int:
         jax, base, num_steps, configs, worlds = _setup(args.modes.split(","))
         table_modes = [m for m in args.mode_table.split(",") if m]
         from orbital_jax import survey
-        from orbital_jax.simulate import uses_plus
+        from orbital_jax.planners.orbital import Orbital
+        from orbital_jax.simulate import planner_for
 
         survey.make_configs(base, table_modes) if table_modes else None
-        plus_modes = [c.mode for c in configs if uses_plus(c.params)]
-        if plus_modes:
-            raise UsageError(f"--modes {plus_modes[0]}: the NumPy baseline runs the paper's modes only; time "
+        others = [c.mode for c in configs if planner_for(c.params, c.planner) != Orbital()]
+        if others:
+            raise UsageError(f"--modes {others[0]}: the NumPy baseline runs the paper's modes only; time "
                              f"it with --mode-table")
     except (UsageError, ValueError) as error:
         print(f"orbital-bench: error: {error}", file=sys.stderr)

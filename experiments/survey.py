@@ -57,7 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--pair", action="append", default=[], metavar="A:B",
                    help="compute the paired time gain 1 − T_A/T_B of mode A over mode B (both in --modes) on "
                         "the worlds both reach; several --pair flags for several pairs (default: each "
-                        "orbital… mode against the reactive… mode of the same suffix)")
+                        "orbital… mode against the reactive… mode of the same suffix, and each other planner's mode "
+                        "(apf, dwa…) against orbital)")
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="set a Params field; wins over the world file's params")
     p.add_argument("--sweep", action="append", default=[], metavar="KEY=V1,V2,...",
@@ -335,7 +336,10 @@ def _pair(text: str, modes: list[str]) -> tuple[str, str]:
 
 def _pairs(modes: dict, pairs) -> list[tuple[str, int, int]]:
     """(label, index of A, index of B) of the paired comparisons at one point: the `--pair` ones, labelled
-    "A:B", or by default each orbital<suffix> mode against reactive<suffix>, labelled by the suffix."""
+    "A:B", or by default each orbital<suffix> mode against reactive<suffix>, labelled by the suffix, and
+    each other planner's mode against orbital, labelled "mode:orbital"."""
+    from orbital_jax.survey import PLANNER_OF
+
     if pairs:
         return [(f"{a}:{b}", modes[a], modes[b]) for a, b in pairs]
     found = []
@@ -343,6 +347,8 @@ def _pairs(modes: dict, pairs) -> list[tuple[str, int, int]]:
         variant = mode[len("orbital"):]
         if mode.startswith("orbital") and "reactive" + variant in modes:
             found.append((variant.strip("-"), o, modes["reactive" + variant]))
+    if "orbital" in modes:
+        found += [(f"{mode}:orbital", i, modes["orbital"]) for mode, i in modes.items() if mode in PLANNER_OF]
     return found
 
 

@@ -22,10 +22,14 @@ def clearance_from(d_ro, world: World, params: Params):
     return jnp.min(jnp.where(world.valid, d_ro - params.robot_radius - world.obstacles[:, 2], jnp.inf), axis=0)
 
 
+def distances(p, world: World):
+    """D_RO,i = |c_i − p| of every obstacle slot: what every planner perceives (`simulate`)."""
+    return safe_hypot(world.obstacles[:, 0] - p[0], world.obstacles[:, 1] - p[1])
+
+
 def clearance(p, world: World, params: Params):
     """The clearance of position p (see `clearance_from`)."""
-    d_ro = safe_hypot(world.obstacles[:, 0] - p[0], world.obstacles[:, 1] - p[1])
-    return clearance_from(d_ro, world, params)
+    return clearance_from(distances(p, world), world, params)
 
 
 def perceive(p, world: World, params: Params, margin=None):

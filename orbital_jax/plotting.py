@@ -31,7 +31,7 @@ from matplotlib.patches import Circle, FancyArrowPatch, Patch
 from . import control, orbital, plus
 from .perception import influence_radius
 from .report import NUMBER_COLUMNS, ORACLE_COLUMNS, OUTCOME_COLUMNS
-from .simulate import rollout, uses_plus
+from .simulate import planner_for, rollout
 from .types import Outcome, Params, Trajectory, World, make_world, num_steps_for, stack_worlds
 
 BATCH = 16  # runs per compiled batch (shorter lists are padded by repeating the last run)
@@ -75,37 +75,38 @@ class Run:
         return np.arange(len(self.path())) * self.dt
 
 
-@partial(jax.jit, static_argnames=("num_steps", "extended"))
-def _batched_rollout(worlds: World, params: Params, num_steps: int, extended: bool):
+@partial(jax.jit, static_argnames=("num_steps", "planner"))
+def _batched_rollout(worlds: World, params: Params, num_steps: int, planner):
     TRACE_COUNT["batch"] += 1
-    return jax.vmap(lambda w, p: rollout(w, p, num_steps, record=True, extended=extended))(worlds, params)
+    return jax.vmap(lambda w, p: rollout(w, p, num_steps, record=True, planner=planner))(worlds, params)
 
 
 def _stack_params(params: Sequence[Params]) -> Params:
     return jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *params)
 
 
-def simulate(runs: Sequence[tuple[World, Params]], num_steps: int | None = None) -> list[Run]:
-    """Roll out every (world, params) pair with `rollout(record=True)`, `BATCH` at a time through a
-    jitted `vmap`, one for the paper's runs and one for orbital-plus's (worlds padded to `NUM_SLOTS` slots,
-    the batch padded by repeating its last run).
+def simulate(runs: Sequence[tuple], num_steps: int | None = None) -> list[Run]:
+    """Roll out every (world, params) or (world, params, planner family) run with `rollout(record=True)`,
+    `BATCH` at a time through a jitted `vmap`, one program per planner (`survey.planner_groups`: the
+    paper's orbital runs, the orbital-plus ones, each other planner; worlds padded to `NUM_SLOTS` slots,
+    the batch padded by repeating its last run), so that a run is the survey's whatever it is drawn beside.
     `num_steps` defaults to the longest `num_steps_for(params)`; each run stops at its own t_max anyway."""
     if not runs:
         return []
     if num_steps is None:
-        num_steps = max(num_steps_for(p) for _, p in runs)
-    slots = max([NUM_SLOTS] + [w.num_slots for w, _ in runs])
+        num_steps = max(num_steps_for(run[1]) for run in runs)
+    slots = max([NUM_SLOTS] + [run[0].num_slots for run in runs])
     results: list = [None] * len(runs)
-    # The paper's runs and the orbital-plus ones go through separate programs (`simulate.step`'s
-    # `extended`), so that a paper run is the survey's whatever it is drawn beside.
-    for extended in (False, True):
-        order = [i for i, (_, p) in enumerate(runs) if uses_plus(p) == extended]
+    groups: dict = {}
+    for i, run in enumerate(runs):
+        groups.setdefault(planner_for(run[1], run[2] if len(run) > 2 else None), []).append(i)
+    for planner, order in groups.items():
         for first in range(0, len(order), BATCH):
             part = order[first:first + BATCH]
             padded = part + [part[-1]] * (BATCH - len(part))
             worlds = stack_worlds([runs[i][0] for i in padded], num_slots=slots)
             params = _stack_params([runs[i][1] for i in padded])
-            out, traj = jax.device_get(_batched_rollout(worlds, params, num_steps, extended))
+            out, traj = jax.device_get(_batched_rollout(worlds, params, num_steps, planner))
             for row, i in enumerate(part):
                 pick = lambda tree, row=row: jax.tree.map(lambda a: np.asarray(a)[row], tree)  # noqa: E731
                 results[i] = Run(runs[i][0], runs[i][1], pick(out), pick(traj))

@@ -41,6 +41,18 @@ class Perception(NamedTuple):
     r_infl: float
 
 
+class Decision(NamedTuple):
+    """A planner's command for one period and what it records (`orbital_jax.planners.Decision`)."""
+
+    v: float
+    w: float
+    avoid: bool
+    obstacle: int
+    direction: int
+    rc: float
+    v2: float
+
+
 class Record(NamedTuple):
     """What one period decided (a Trajectory row, less the pose and `alive`)."""
 
@@ -64,6 +76,7 @@ class State:
     obstacle: int = -1
     direction: int = 0
     rc: float = 0.0
+    v_prev: float = 0.0  # the previous period's command (the dynamic window's centre)
     w_prev: float = 0.0
     reached: bool = False
     reach_step: int = -1
@@ -352,15 +365,12 @@ def finished(state: State, params: Params) -> bool:
     return state.reached or state.t >= n_max or (params.stop_on_collision and state.collided)
 
 
-def period(state: State, scene: Scene, params: Params, geom: Geometry | None = None) -> tuple[State, Record]:
-    """One control period (method.md steps 1-12): the new state and what the period decided. `geom`
-    (the world's `geometry`) is computed when not given."""
-    geom = geometry(scene, params) if geom is None else geom
+def orbital_decision(state: State, scene: Scene, params: Params, geom: Geometry) -> Decision:
+    """Steps 1–9 of method.md: the orbital planner's command (with the orbital-plus mechanisms its switches
+    turn on)."""
     x, y, theta = state.pose
     p, target = (x, y), scene.target
-    v_at, w_at, v1 = attraction_law(p, theta, target, params)  # step 8 (V1 is recorded in every period)
-    if finished(state, params):
-        return state, Record(False, -1, 0, 0.0, v1, 0.0, 0.0, 0.0)
+    v_at, w_at, _ = attraction_law(p, theta, target, params)  # step 8
     # Steps 1-2: perceptions and Algorithm 1 (tangent orbits: each obstacle's own margin and ξ share).
     obstacles = {i: (cx, cy, ro) for i, cx, cy, ro in scene.obstacles}
     margin, xi = orbit_margins(geom, params)
@@ -402,6 +412,25 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
     v, w = saturate(v, w, v_max, params.w_max, keep_ratio=not separately)
     if params.safe_tracking:
         v, w = safe_speed(v, w, p, theta, direction, scene, params)
+    return Decision(v, w, avoid, k, direction, rc, v2)
+
+
+def period(state: State, scene: Scene, params: Params, geom: Geometry | None = None,
+           planner: str = "orbital") -> tuple[State, Record]:
+    """One control period (method.md steps 1-12) with `planner` (a family of `orbital_jax.planners`):
+    the new state and what the period decided. `geom` (the world's `geometry`) is computed when not given."""
+    x, y, theta = state.pose
+    p, target = (x, y), scene.target
+    _, _, v1 = attraction_law(p, theta, target, params)  # V1 is recorded in every period
+    if finished(state, params):
+        return state, Record(False, -1, 0, 0.0, v1, 0.0, 0.0, 0.0)
+    if planner == "orbital":
+        decision = orbital_decision(state, scene, params, geometry(scene, params) if geom is None else geom)
+    else:
+        from orbital_jax import reference_planners
+
+        decision = reference_planners.DECISIONS[planner](state, scene, params)
+    v, w, avoid, k, direction, rc, v2 = decision
     # Step 10: unicycle, explicit Euler.
     new_p = (x + v * math.cos(theta) * params.dt, y + v * math.sin(theta) * params.dt)
     t_new = state.t + 1
@@ -417,6 +446,7 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
         obstacle=k,
         direction=direction,
         rc=rc,
+        v_prev=v,
         w_prev=w,
         reached=reached,
         reach_step=t_new if reached and not state.reached else state.reach_step,
@@ -433,10 +463,10 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
     return new_state, Record(avoid, k, direction, rc, v1, v2, v, w)
 
 
-def step(state: State, world: World | Scene, params: Params) -> State:
+def step(state: State, world: World | Scene, params: Params, planner: str = "orbital") -> State:
     """One control period; a finished world's state is returned unchanged."""
     scene = world if isinstance(world, Scene) else read_world(world)
-    return period(state, scene, read_params(params))[0]
+    return period(state, scene, read_params(params), planner=planner)[0]
 
 
 def outcome(state: State, scene: Scene, params: Params) -> Outcome:
@@ -460,20 +490,22 @@ def outcome(state: State, scene: Scene, params: Params) -> Outcome:
     )
 
 
-def rollout(world: World, params: Params = Params(), num_steps: int | None = None, record: bool = False):
-    """Run `num_steps` periods (default `num_steps_for(params)`) of one world.
+def rollout(world: World, params: Params = Params(), num_steps: int | None = None, record: bool = False,
+            planner: str = "orbital"):
+    """Run `num_steps` periods (default `num_steps_for(params)`) of one world with `planner` (a family of
+    `orbital_jax.planners`).
 
     Returns the Outcome, or with `record=True` the pair (Outcome, Trajectory) whose rows hold the pose at
     the start of each period and the decisions taken in it (frozen rows once the world is finished).
     """
     n = num_steps_for(params) if num_steps is None else int(num_steps)
     scene, params = read_world(world), read_params(params)
-    state, geom = initial_state(scene, params), geometry(scene, params)
+    state, geom = initial_state(scene, params), geometry(scene, params) if planner == "orbital" else None
     poses, alive, records = [], [], []
     for _ in range(n):
         poses.append(state.pose)
         alive.append(not finished(state, params))
-        state, row = period(state, scene, params, geom)
+        state, row = period(state, scene, params, geom, planner)
         records.append(row)
     result = outcome(state, scene, params)
     if not record:

@@ -23,8 +23,9 @@ from jax.sharding import PartitionSpec as P
 from tqdm.auto import tqdm
 
 from .metrics import outcome
-from .simulate import finished, init_state, step, uses_plus
+from .simulate import finished, init_state, planner_for, step
 from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, PLUS_MECHANISMS, Outcome, Params, World, num_steps_for
+from .planners import dwa
 
 # Named configurations: Params overrides on top of the run's base params.
 # The plus modes turn every mechanism of orbital-plus on (`PLUS_MECHANISMS`).
@@ -49,7 +50,14 @@ MODES: dict[str, dict[str, bool]] = {
     # The ablations of orbital-plus: one mechanism off in turn (paired with the same reactive-plus one).
     **{f"{activation}-plus-no-{name.replace('_', '-')}": {"orbital": activation == "orbital", **PLUS, name: False}
        for name in PLUS_MECHANISMS for activation in ("orbital", "reactive")},
+    # The classic planners beside the limit cycles (`planners.apf`, `planners.dwa`).
+    "apf": {},
+    "dwa": {},
+    "dwa-pythonrobotics": dwa.PYTHONROBOTICS,
 }
+
+# The planner family of each mode (`planners.FAMILIES`); the modes not listed are the orbital planner's.
+PLANNER_OF: dict[str, str] = {"apf": "apf", "dwa": "dwa", "dwa-pythonrobotics": "dwa"}
 
 # Params fields read when a world is built rather than while it runs: the default target radius of a world
 # that gives none, and the robot radius and margin with which the families keep the start and the target
@@ -62,11 +70,13 @@ TRACE_COUNT = {"chunk": 0}  # incremented each time the chunk kernel is traced (
 
 @dataclasses.dataclass(frozen=True)
 class Config:
-    """One evaluated configuration: a mode name, the sweep values of its grid point and its Params."""
+    """One evaluated configuration: a mode name, the sweep values of its grid point, its Params and its
+    planner family (`PLANNER_OF`)."""
 
     mode: str
     sweep: tuple[tuple[str, float], ...]
     params: Params
+    planner: str = "orbital"
 
     @property
     def name(self) -> str:
@@ -100,7 +110,8 @@ def make_configs(base: Params, modes: Sequence[str], sweep: Mapping[str, Sequenc
     for values in itertools.product(*(sweep[k] for k in keys)):
         point = tuple(zip(keys, values))
         for mode in modes:
-            configs.append(Config(mode, point, base.replace(**dict(point), **MODES[mode])))
+            configs.append(Config(mode, point, base.replace(**dict(point), **MODES[mode]),
+                                  PLANNER_OF.get(mode, "orbital")))
     return configs
 
 
@@ -112,6 +123,15 @@ def world_groups(configs: Sequence[Config]) -> list[list[int]]:
     for c, config in enumerate(configs):
         groups.setdefault(tuple(float(getattr(config.params, k)) for k in WORLD_PARAMS), []).append(c)
     return list(groups.values())
+
+
+def planner_groups(configs: Sequence[Config]) -> dict:
+    """The configurations' indices grouped by the planner each runs (`simulate.planner_for` of its
+    family and params; in order of first appearance): one compiled program per group."""
+    groups: dict = {}
+    for c, config in enumerate(configs):
+        groups.setdefault(planner_for(config.params, config.planner), []).append(c)
+    return groups
 
 
 def horizon(configs: Sequence[Config]) -> int:
@@ -163,9 +183,9 @@ def slot_widths(slots: int, min_slots: int | None = None) -> tuple[int, ...]:
     return tuple(widths)
 
 
-@partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots", "extended"))
+@partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots", "planner"))
 def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slots: int,
-                   min_slots: int | None = None, extended: bool = True):
+                   min_slots: int | None = None, planner=None):
     """Outcomes (configs, worlds) of one chunk whose first `num_valid` worlds are real (the rest is
     padding and is not run), and the number of periods run at each of the `slot_widths`.
 
@@ -175,8 +195,8 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     runs dry. From then on the live jobs are packed into half as many slots whenever they fit
     (`slot_widths`), so the chunk's last, longest jobs do not keep a full batch busy. A job's result does
     not depend on its slot or on when it starts: each starts from `init_state` and `step` freezes it
-    once finished. `extended`: compile the orbital-plus mechanisms in (`simulate.step`); `run` passes
-    whether some config switches one on.
+    once finished. `planner`: the planner every config of the chunk runs (static, `simulate.planner_for`;
+    None: the orbital planner with its orbital-plus mechanisms); `run` passes the configs' own.
     """
     TRACE_COUNT["chunk"] += 1
     num_configs, num_worlds = params.dt.shape[0], worlds.start.shape[0]
@@ -192,7 +212,7 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     def body(carry):  # the slots' worlds and params are carried: gathered once per refill
         (states, job, world, p), next_job, results, periods = carry
         def period(_, s):  # a job stops at num_steps even inside a block of REFILL_EVERY periods
-            stepped = step(s, world, p, extended)
+            stepped = step(s, world, p, planner)
             return jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s)
 
         states = jax.lax.fori_loop(0, REFILL_EVERY, period, states)
@@ -204,14 +224,14 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
         refill = handing_in & (new_job < live_jobs)
         job = jnp.where(handing_in, jnp.where(refill, new_job, -1), job)
         world, p = inputs(job)
-        states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), init_state(world, p, extended), states)
+        states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), init_state(world, p, planner), states)
         next_job = next_job + jnp.sum(handing_in, dtype=jnp.int32)
         return (states, job, world, p), next_job, results, periods + REFILL_EVERY
 
     widths = slot_widths(slots, min_slots)
     job = jnp.where(jnp.arange(slots) < live_jobs, jnp.arange(slots), -1)
     world, p = inputs(job)
-    states = init_state(world, p, extended)
+    states = init_state(world, p, planner)
     blank = jax.tree.map(lambda x: jnp.zeros((jobs,), x.dtype), outcome(states, world, p))
     carry = ((states, job, world, p), jnp.minimum(slots, live_jobs).astype(jnp.int32), blank, jnp.int32(0))
     periods = []
@@ -239,14 +259,14 @@ def _pad(batch: World, size: int) -> World:
 
 
 @functools.lru_cache(maxsize=None)
-def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, extended: bool):
+def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, planner):
     """`evaluate_chunk` on `devices` devices at once: the chunk's worlds are split into one queue per
     device along a 1-D mesh (`shard_map`), each device running its own loop with no communication."""
     mesh = jax.make_mesh((devices,), ("worlds",), axis_types=(jax.sharding.AxisType.Auto,),
                          devices=jax.local_devices()[:devices])
 
     def per_device(worlds, params, num_valid):
-        out, periods = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots, min_slots, extended)
+        out, periods = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots, min_slots, planner)
         return jax.tree.map(lambda a: a[None], out), periods[None]
 
     spec = P("worlds")
@@ -287,19 +307,17 @@ def run(
         raise ValueError(f"chunk, slots and min_slots must be at least 1, got {chunk}, {slots} and {min_slots}")
     if not 1 <= devices <= len(jax.local_devices()):
         raise ValueError(f"--devices {devices}: this process has {len(jax.local_devices())} device(s)")
-    # The paper's configurations and those that switch an orbital-plus mechanism on run as two programs
-    # (`simulate.step`'s `extended`): each family is evaluated on every chunk, and the rows come back in
-    # the configurations' order. The paper's modes so run their own program whatever else is surveyed.
-    families = [[c for c, config in enumerate(configs) if uses_plus(config.params) == extended]
-                for extended in (False, True)]
+    # One program per planner (`planners`: the paper's orbital configurations, those that switch an
+    # orbital-plus mechanism on, the potential field, each grid of the dynamic window): each is
+    # evaluated on every chunk, and the rows come back in the configurations' order. The paper's modes so
+    # run their own program whatever else is surveyed.
     part = -(-chunk // devices)  # worlds per device and chunk
     programs = []
-    for extended, members in zip((False, True), families):
-        if members:
-            width = min(slots, part * len(members))
-            params = jax.tree.map(jnp.asarray, stack_params([configs[c] for c in members], dtype))
-            programs.append((members, params, _sharded_chunk(devices, num_steps, width, min_slots, extended),
-                             np.array(slot_widths(width, min_slots))))
+    for planner, members in planner_groups(configs).items():
+        width = min(slots, part * len(members))
+        params = jax.tree.map(jnp.asarray, stack_params([configs[c] for c in members], dtype))
+        programs.append((members, params, _sharded_chunk(devices, num_steps, width, min_slots, planner),
+                         np.array(slot_widths(width, min_slots))))
 
     results = {name: [] for name in OUTCOME_NAMES}
     bar = tqdm(total=num_worlds, unit="world", disable=not progress, desc="survey")

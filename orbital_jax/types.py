@@ -58,6 +58,22 @@ class Params:
     tangent_approach: Array = False  # outside the orbit, head for its tangent point instead of the cycle's field
     safe_tracking: Array = False  # dead-beat heading gain, w-only bound while avoiding, speed that keeps every obstacle out
     pass_clearance: Array = 0.1  # room beyond 2 R_R a gap needs for the robot to pass between two obstacles [m]
+    # The potential field (`planners.apf`, Khatib 1986): repulsion ½ η (1/ρ − 1/ρ₀)² from every obstacle
+    # whose surface gap ρ to the robot's disc is below ρ₀; the attraction is K's (`k`), conic beyond v_max/K.
+    apf_eta: Array = 0.05  # η, repulsive gain [m⁴/s]: the field is a velocity (m/s)
+    apf_rho0: Array = 1.0  # ρ₀, distance of influence of an obstacle, surface to surface [m]
+    # The dynamic window (`planners.dwa`, Fox, Burgard and Thrun 1997); `v_max` and `w_max` bound it.
+    dwa_v_min: Array = 0.0  # lowest linear speed of the window [m/s] (negative: reversing allowed)
+    dwa_accel: Array = 0.5  # linear acceleration limit: the window is v ± dwa_accel·dt [m/s²]
+    dwa_yaw_accel: Array = 5.0  # angular acceleration limit: the window is w ± dwa_yaw_accel·dt [rad/s²]
+    dwa_v_resolution: Array = 0.0499  # spacing of the sampled linear speeds [m/s] (just under half the window: 3)
+    dwa_w_resolution: Array = 0.0999  # spacing of the sampled angular speeds [rad/s] (11 over the window)
+    dwa_horizon: Array = 2.0  # time each candidate is rolled forward at constant (v, w) [s]
+    dwa_step: Array = 0.25  # integration step of that roll-forward [s]
+    dwa_heading_gain: Array = 0.15  # weight of the heading-to-target cost [1/rad]
+    dwa_clearance_gain: Array = 1.0  # weight of the clearance cost 1/min distance [m]
+    dwa_speed_gain: Array = 1.0  # weight of the speed cost v_max − v [s/m]
+    dwa_stuck_speed: Array = 0.001  # below this speed, chosen and current, the robot turns in place [m/s]
 
     def replace(self, **changes) -> "Params":
         unknown = set(changes) - set(PARAM_NAMES)
@@ -191,12 +207,9 @@ class State:
 
     pose: Array  # (3,) x, y, θ (θ not wrapped)
     t: Array  # int32, periods done
-    avoiding: Array  # bool, avoidance controller active in the previous period
-    obstacle: Array  # int32, obstacle avoided in the previous period, −1 if none
-    direction: Array  # +1 clockwise, −1 counter-clockwise, 0 if none
-    rc: Array  # limit-cycle radius of the previous period [m], 0 if none
+    avoiding: Array  # bool, the planner's obstacle avoidance was active in the previous period
     w_prev: Array  # angular speed applied in the previous period [rad/s]
-    geometry: Geometry
+    memory: Any  # the planner's own carried state (`planners`: e.g. the orbital planner's obstacle, direction, R_c)
     metrics: Metrics
 
 

@@ -20,8 +20,11 @@ import numpy as np
 from .types import FLAG_NAMES, PARAM_NAMES, Params, World, make_world, stack_worlds
 
 WORLD_FIELDS = {"id", "start", "heading", "target", "target_radius", "obstacles", "meta"}
-POSITIVE_PARAMS = {"dt", "t_max", "speed", "v_max", "w_max", "k", "k_p", "l1", "target_radius"}
-NON_NEGATIVE_PARAMS = {"robot_radius", "margin", "xi", "rc_growth", "pass_clearance"}
+POSITIVE_PARAMS = {"dt", "t_max", "speed", "v_max", "w_max", "k", "k_p", "l1", "target_radius", "apf_rho0",
+                   "dwa_v_resolution", "dwa_w_resolution", "dwa_step"}
+NON_NEGATIVE_PARAMS = {"robot_radius", "margin", "xi", "rc_growth", "pass_clearance", "apf_eta", "dwa_accel",
+                       "dwa_yaw_accel", "dwa_horizon", "dwa_heading_gain", "dwa_clearance_gain", "dwa_speed_gain",
+                       "dwa_stuck_speed"}
 
 
 class WorldFileError(ValueError):

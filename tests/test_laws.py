@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import orbital_jax as oj
+from orbital_jax.planners.orbital import Orbital
 from orbital_jax import control, orbital, perception, reference, selection
 from orbital_jax.control import CLOCKWISE, COUNTER_CLOCKWISE
 from outputs import badly_formed
@@ -248,16 +249,20 @@ def test_limit_cycle_radius_through_step():
     d_ro ≈ 1.97 (beyond R_I − ξ = 1.8, inside R_I = 2.1) of obstacle 0."""
     w = world([1.0, 1.7], [10.0, 0.0], [[0.0, 0.0, 0.8], [0.0, -30.0, 0.8]], heading=0.0)
     s0 = oj.init_state(w, P)
-    prev = dataclasses.replace(s0, avoiding=jnp.bool_(True), obstacle=jnp.int32(0),
-                               direction=jnp.float32(CLOCKWISE), rc=jnp.float32(1.97))
+
+    def carrying(state, **memory):  # the state with the orbital planner's memory changed
+        return dataclasses.replace(state, memory=dataclasses.replace(state.memory, **memory))
+
+    prev = carrying(dataclasses.replace(s0, avoiding=jnp.bool_(True)), obstacle=jnp.int32(0),
+                    direction=jnp.float32(CLOCKWISE), rc=jnp.float32(1.97))
     same = _step(prev, w, P)
-    assert bool(same.avoiding) and int(same.obstacle) == 0
-    assert float(same.rc) == pytest.approx(1.97 + 0.03, abs=1e-6)
-    switched = _step(dataclasses.replace(prev, obstacle=jnp.int32(1)), w, P)
-    assert int(switched.obstacle) == 0
-    assert float(switched.rc) == pytest.approx(1.8, abs=1e-6)
-    fresh = _step(dataclasses.replace(s0, rc=jnp.float32(1.97)), w, P)
-    assert float(fresh.rc) == pytest.approx(1.8, abs=1e-6)
+    assert bool(same.avoiding) and int(same.memory.obstacle) == 0
+    assert float(same.memory.rc) == pytest.approx(1.97 + 0.03, abs=1e-6)
+    switched = _step(carrying(prev, obstacle=jnp.int32(1)), w, P)
+    assert int(switched.memory.obstacle) == 0
+    assert float(switched.memory.rc) == pytest.approx(1.8, abs=1e-6)
+    fresh = _step(carrying(s0, rc=jnp.float32(1.97)), w, P)
+    assert float(fresh.memory.rc) == pytest.approx(1.8, abs=1e-6)
 
 
 # --------------------------------------------------------------------------------------------------
@@ -572,10 +577,13 @@ def test_singular_points_stay_finite(name):
 
 @jax.jit
 def _pose_jacobian(start, target, obstacles, w, params):
-    """d(pose after 3 periods)/d(start, target, obstacle slots)."""
+    """d(pose after 3 periods of the paper's planner)/d(start, target, obstacle slots)."""
     def pose(a, b, c):
         wv = dataclasses.replace(w, start=a, target=b, obstacles=c)
-        return _three_steps(oj.init_state(wv, params), wv, params).pose
+        state = oj.init_state(wv, params, Orbital())
+        for _ in range(3):
+            state = oj.step(state, wv, params, Orbital())
+        return state.pose
     return jax.jacobian(pose, argnums=(0, 1, 2))(start, target, obstacles)
 
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 import orbital_jax as oj
+from orbital_jax.planners.orbital import Orbital
 from orbital_jax import scenarios
 from orbital_jax.survey import MODES
 from outputs import badly_formed
@@ -24,8 +25,8 @@ CONFIGS = {
     "reactive_no_rule3": P.replace(orbital=False, rule3=False),
 }
 
-_run = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, N, extended=False), in_axes=(0, None)))
-_run_plus = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, N, extended=True), in_axes=(0, None)))
+_run = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, N, planner=Orbital()), in_axes=(0, None)))
+_run_plus = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, N, planner=Orbital(True)), in_axes=(0, None)))
 
 
 @pytest.fixture(scope="module")

@@ -90,18 +90,24 @@ def test_chunk_size_does_not_change_per_world_results():
         np.testing.assert_array_equal(small[name], large[name], err_msg=name)
 
 
-def test_paper_modes_give_the_same_rows_beside_orbital_plus():
+def test_paper_modes_give_the_same_rows_beside_orbital_plus_and_other_planners():
     """The paper's configurations run their own program (not the orbital-plus one, whose float32 rounding
-    differs) whatever else is surveyed, and every row lands at its configuration."""
+    differs, nor the other planners') whatever else is surveyed, and every row lands at its configuration."""
     base = Params(t_max=100.0)
     make = lambda idx: worlds.generate(3, idx, "paper", 25, base)  # noqa: E731
     alone = survey.run(make, 30, survey.make_configs(base, ["orbital", "reactive"]), num_steps_for(base),
                        chunk=64, progress=False)
-    mixed_configs = survey.make_configs(base, ["orbital-plus", "orbital", "reactive-plus", "reactive"])
+    mixed_configs = survey.make_configs(base, ["orbital-plus", "orbital", "apf", "reactive-plus", "reactive", "dwa"])
     mixed = survey.run(make, 30, mixed_configs, num_steps_for(base), chunk=64, progress=False)
     for name in alone:
-        np.testing.assert_array_equal(mixed[name][[1, 3]], alone[name], err_msg=name)
-    assert not mixed["collided"][[0, 2]].any()  # the plus rows are the plus modes' (safe tracking)
+        np.testing.assert_array_equal(mixed[name][[1, 4]], alone[name], err_msg=name)
+    assert not mixed["collided"][[0, 3]].any()  # the plus rows are the plus modes' (safe tracking)
+    # the other planners' rows are theirs: the dynamic window's (whose memory, the last v, each refilled
+    # slot starts afresh) equal its one-world rollouts
+    one = jax.vmap(lambda w: rollout(w, base, num_steps_for(base), planner="dwa"))(make(np.arange(30)))
+    np.testing.assert_array_equal(mixed["steps"][5], np.asarray(one.steps))
+    np.testing.assert_allclose(mixed["path_length"][5], np.asarray(one.path_length), rtol=1e-5)
+    assert (mixed["switches"][2] != mixed["switches"][1]).any()
 
 
 def test_survey_slots_match_one_world_rollouts():
