@@ -2,8 +2,11 @@
 same worlds of every family.
 
 Each survey is one `orbital-survey` command (printed before it runs, so that it can be rerun alone) of
-every planner's modes on one family; its outputs go to --out/<family>/ and the tables, in Markdown, to
---out/tables.md and the terminal (the README's comparison table comes from here). The potential field's
+every planner's modes on one family, into --out/<family>/; `dwa-pythonrobotics`, whose period costs about
+a thousand of the limit cycles' (docs/benchmarks.md), runs beside orbital on the first
+--pythonrobotics-worlds worlds of the same family (the same worlds: world i is drawn from the seed and
+i) into --out/<family>-pythonrobotics/. The tables, in Markdown, go to --out/tables.md and the terminal
+(the README's comparison table comes from here). The potential field's
 time-outs are replayed (`rollout(record=True)`) and split into runs that end at rest (speed below 1 mm/s
 over their last 10 s: a local minimum of the potential) and the others. Bad input gets one error line
 on stderr and exit status 2.
@@ -21,7 +24,7 @@ import numpy as np
 from experiments._cli import Parser, UsageError, run_study
 from experiments.reproduction import _ci, _pct, _spl, survey
 
-MODES = "orbital,reactive,orbital-plus,apf,dwa,dwa-pythonrobotics"
+MODES = "orbital,reactive,orbital-plus,apf,dwa"
 FAMILIES = ("paper", "sparse", "dense", "u-trap")
 AT_REST = 1e-3  # m/s: a time-out whose speed stays below this over its last REST_WINDOW seconds is at rest
 REST_WINDOW = 10.0  # s
@@ -33,6 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--families", default=",".join(FAMILIES),
                    help=f"comma-separated world families (default {','.join(FAMILIES)})")
     p.add_argument("--modes", default=MODES, help=f"comma-separated modes (default {MODES})")
+    p.add_argument("--pythonrobotics-worlds", type=int, default=50,
+                   help="worlds per family of dwa-pythonrobotics (beside orbital; 0: none; default 50)")
     p.add_argument("--out", default=os.path.join("out", "planners"),
                    help="folder of the surveys' outputs and tables.md (default out/planners)")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
@@ -78,12 +83,13 @@ def ends_at_rest(scenes, params, mode: str) -> list[bool]:
 
 
 def comparison_table(summaries: dict, modes: list[str], rest: dict) -> str:
-    """Family × mode: success (passable), collision, time-out (at rest), mean time, SPL, and the paired gain
-    against orbital."""
-    lines = ["| family | mode | success (passable) | collision | time-out (at rest) | mean time [s] | SPL | "
-             "gain over orbital: mean of gains |", "|" + " --- |" * 8]
-    for family, s in summaries.items():
+    """Family × mode: worlds, success (passable), collision, time-out (at rest), mean time, SPL, and the
+    paired gain against orbital. `summaries` maps a family to its surveys, each holding some of `modes`."""
+    lines = ["| family | mode | worlds | success (passable) | collision | time-out (at rest) | mean time [s] | SPL | "
+             "gain over orbital: mean of gains |", "|" + " --- |" * 9]
+    for family, surveys in summaries.items():
         for mode in modes:
+            s = next((s for s in surveys if mode in s["configs"]), {"configs": {}})
             c = s["configs"].get(mode)
             if c is None:
                 raise UsageError(f"{family}: the survey in --out has no mode {mode!r}; run without --plots-only")
@@ -93,7 +99,8 @@ def comparison_table(summaries: dict, modes: list[str], rest: dict) -> str:
                 timeouts += f" ({resting} of {count})"
             pair = s["paired"].get(f"{mode}:orbital", {})
             mean_time = "—" if c["time_to_target_mean"] is None else f"{c['time_to_target_mean']:.1f}"
-            lines.append(f"| {family} | {mode} | {_pct(c['success_rate'])} ({_pct(c.get('success_rate_passable'))}) "
+            lines.append(f"| {family} | {mode} | {c['worlds']} | {_pct(c['success_rate'])} "
+                         f"({_pct(c.get('success_rate_passable'))}) "
                          f"| {_pct(c['collision_rate'])} | {timeouts} | {mean_time} | {_spl(c)} | "
                          f"{_ci(pair, 'mean_gain', 'ci95')} |")
     return "\n".join(lines)
@@ -103,8 +110,8 @@ def _check(args) -> None:
     from orbital_jax.survey import MODES as ALL_MODES
     from orbital_jax.worlds import FAMILIES as ALL_FAMILIES
 
-    if args.worlds < 1:
-        raise UsageError("--worlds must be at least 1")
+    if args.worlds < 1 or args.pythonrobotics_worlds < 0:
+        raise UsageError("--worlds must be at least 1 and --pythonrobotics-worlds at least 0")
     bad = [f for f in args.families.split(",") if f not in ALL_FAMILIES]
     if bad:
         raise UsageError(f"--families: unknown family {bad[0]!r}; choose from {', '.join(ALL_FAMILIES)}")
@@ -122,8 +129,14 @@ def _studies(args) -> str:
     from orbital_jax.report import write_atomic
 
     modes = args.modes.split(",")
-    summaries = {f: survey(args, f, ["--family", f, "--modes", args.modes]) for f in args.families.split(",")}
-    rest = {(f, "apf"): at_rest(os.path.join(args.out, f), f) for f in summaries if "apf" in modes}
+    families = args.families.split(",")
+    summaries = {f: [survey(args, f, ["--family", f, "--modes", args.modes])] for f in families}
+    if args.pythonrobotics_worlds:
+        modes.append("dwa-pythonrobotics")
+        for f in families:
+            summaries[f].append(survey(args, f"{f}-pythonrobotics", ["--family", f, "--modes", "orbital,dwa-pythonrobotics"],
+                                       worlds=args.pythonrobotics_worlds))
+    rest = {(f, "apf"): at_rest(os.path.join(args.out, f), f) for f in families if "apf" in modes}
     text = "## Planners on every family\n\n" + comparison_table(summaries, modes, rest) + "\n"
     write_atomic(os.path.join(args.out, "tables.md"), text)
     return text

@@ -373,7 +373,7 @@ def _summary(plan: Plan, results, fig11_gain, args, wall) -> dict:
         for name, o, r in _pairs(modes, args.pairs):
             both = results["reached"][o] & results["reached"][r]
             label = " ".join([name] * bool(name) + [f"{k}={v:.10g}" for k, v in point]) or "all worlds"
-            summary["paired"][label] = {"modes": [configs[o].mode, configs[r].mode],
+            summary["paired"][label] = {"modes": [configs[o].mode, configs[r].mode], "sweep": dict(point),
                                         **paired_gain(results["time_to_target"][o], results["time_to_target"][r],
                                                       both, seed=args.seed)}
     summary.update(

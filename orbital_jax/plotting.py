@@ -629,30 +629,31 @@ def plot_time_ecdf(ax, rows: list[dict]) -> None:
     ax.legend(loc="upper left", fontsize=8)
 
 
-def paired_gains(rows: list[dict]) -> dict[str, np.ndarray]:
-    """Per-world 1 − T_orbital / T_reactive on the worlds where both reached, per sweep point (labelled
-    as in summary['paired'])."""
+def paired_gains(rows: list[dict], summary: dict) -> dict[str, np.ndarray]:
+    """Per-world 1 − T_A / T_B of every pair of summary['paired'] (its `modes` A, B at its sweep point) on
+    the worlds where both reached, labelled as there."""
     sweep = _sweep_columns(rows)
     times: dict[tuple, dict[str, float]] = {}
     for row in rows:
-        if row["mode"] in ("orbital", "reactive") and row["reached"] == "1" and row["time_to_target"]:
-            key = (tuple(float(row[k]) for k in sweep), row["world"])
-            times.setdefault(key, {})[row["mode"]] = float(row["time_to_target"])
-    gains: dict[str, list[float]] = {}
-    for (point, _), t in times.items():
-        if len(t) == 2 and t["reactive"] > 0:
-            label = "".join(f"{k}={v:g} " for k, v in zip(sweep, point)).strip() or "all worlds"
-            gains.setdefault(label, []).append(1.0 - t["orbital"] / t["reactive"])
-    return {k: np.asarray(v) for k, v in gains.items()}
+        if row["reached"] == "1" and row["time_to_target"]:
+            times.setdefault((tuple(f"{float(row[k]):.10g}" for k in sweep), row["world"]), {})[row["mode"]] = \
+                float(row["time_to_target"])
+    gains: dict[str, np.ndarray] = {}
+    for label, pair in (summary.get("paired") or {}).items():
+        a, b = pair.get("modes") or ("orbital", "reactive")
+        point = tuple(f"{float((pair.get('sweep') or {}).get(k, np.nan)):.10g}" for k in sweep)
+        gains[label] = np.asarray([1.0 - t[a] / t[b] for (at, _), t in times.items()
+                                   if at == point and a in t and b in t and t[b] > 0])
+    return {k: v for k, v in gains.items() if len(v)}
 
 
 def plot_gain(ax, rows: list[dict], summary: dict) -> None:
     """Histogram of the paired gain per world, with the mean and the bootstrap 95 % interval of
     summary['paired'] and the paper's 6 %."""
-    gains = paired_gains(rows)
+    gains = paired_gains(rows, summary)
     paired = summary.get("paired", {}) or {}
     if not gains:
-        ax.text(0.5, 0.5, "no world where both orbital and reactive reached the target",
+        ax.text(0.5, 0.5, "no world where both modes of a pair reached the target",
                 ha="center", va="center", transform=ax.transAxes)
         ax.set_axis_off()
         return
@@ -665,15 +666,15 @@ def plot_gain(ax, rows: list[dict], summary: dict) -> None:
         p = paired.get(label) or {}
         if p.get("mean_gain") is not None:
             ax.axvline(p["mean_gain"], color=colour if len(gains) > 1 else "k", lw=1.8,
-                       label=f"mean {100 * p['mean_gain']:.1f} %, orbital faster in "
+                       label=f"mean {100 * p['mean_gain']:.1f} %, {(p.get('modes') or ['orbital'])[0]} faster in "
                              f"{100 * p['orbital_faster']:.0f} % of them")
             if p.get("ci95"):
                 lo, hi = p["ci95"]
                 ax.axvspan(lo, hi, color=colour if len(gains) > 1 else "k", alpha=0.15,
                            label=f"95 % CI [{100 * lo:.1f} %, {100 * hi:.1f} %]")
     ax.axvline(0.0, color="0.4", lw=0.8, ls=":")
-    ax.axvline(0.06, color="tab:purple", lw=1.2, ls="--", label="paper: mean gain 6 %")
-    ax.set_xlabel("gain $1 - T_{orbital} / T_{reactive}$ (worlds where both reached)")
+    ax.axvline(0.06, color="tab:purple", lw=1.2, ls="--", label="paper: orbital over reactive, mean gain 6 %")
+    ax.set_xlabel("gain $1 - T_A / T_B$ of each pair A:B (worlds where both reached)")
     ax.set_ylabel("worlds")
     ax.grid(True, lw=0.3, alpha=0.5)
     ax.legend(loc="upper left", fontsize=7)
@@ -749,7 +750,10 @@ def failing_runs(failures: tuple, limit: int = 6) -> list[tuple[dict, str, str, 
         for k in order:
             if queues[k] and len(picked) < limit:
                 picked.append(queues[k].pop(0))
-    runs = simulate([(world, p) for _, _, _, world, p in picked])
+    from .survey import PLANNER_OF
+
+    # each replayed by its configuration's planner (the mode, the name's first word)
+    runs = simulate([(world, p, PLANNER_OF.get(config.split()[0], "orbital")) for _, config, _, world, p in picked])
     return [(meta, config, kind, run) for (meta, config, kind, _, _), run in zip(picked, runs)]
 
 
@@ -829,7 +833,7 @@ def survey_plots(out_dir: str, dest: str | None = None, failures: int = 6) -> li
 
     fig = Figure(figsize=(8, 5.2), layout="constrained")
     plot_gain(fig.subplots(), rows, summary)
-    fig.suptitle(f"Paired time gain of the orbital activation over the reactive one ({where})", fontsize=11)
+    fig.suptitle(f"Paired time gains ({where})", fontsize=11)
     written.append(save_figure(fig, os.path.join(dest, SURVEY_FILES[1])))
 
     fig = Figure(figsize=(max(6.5, 1.8 * len(summary["configs"]) + 3), 5.2), layout="constrained")

@@ -68,7 +68,7 @@ class Params:
     dwa_yaw_accel: Array = 5.0  # angular acceleration limit: the window is w ± dwa_yaw_accel·dt [rad/s²]
     dwa_v_resolution: Array = 0.0499  # spacing of the sampled linear speeds [m/s] (just under half the window: 3)
     dwa_w_resolution: Array = 0.0999  # spacing of the sampled angular speeds [rad/s] (11 over the window)
-    dwa_horizon: Array = 2.0  # time each candidate is rolled forward at constant (v, w) [s]
+    dwa_horizon: Array = 3.0  # time each candidate is rolled forward at constant (v, w) [s]
     dwa_step: Array = 0.25  # integration step of that roll-forward [s]
     dwa_heading_gain: Array = 0.15  # weight of the heading-to-target cost [1/rad]
     dwa_clearance_gain: Array = 1.0  # weight of the clearance cost 1/min distance [m]

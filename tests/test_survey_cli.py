@@ -243,3 +243,21 @@ def test_pair_computes_the_gain_of_the_first_mode_over_the_second(tmp_path):
     gains = [1 - t["reactive"] / t["orbital"] for t in times.values() if len(t) == 2]
     assert pair["worlds_both_reached"] == len(gains) > 0
     assert pair["mean_gain"] == pytest.approx(sum(gains) / len(gains), abs=1e-6)
+
+
+def test_every_planner_runs_on_the_same_worlds_in_one_command(tmp_path):
+    """--modes of every planner family on a world file: a row per world and mode, each planner's mode
+    paired against orbital by default (beside orbital:reactive)."""
+    worlds = {"worlds": [{"id": 4, "start": [0, 0], "target": [6, 1], "obstacles": [[3, 0.4, 0.5]]},
+                         {"id": 9, "start": [0, 0], "target": [5, -2], "obstacles": [[2.5, -1, 0.4], [4, 2, 0.3]]}]}
+    path = tmp_path / "worlds.json"
+    path.write_text(json.dumps(worlds))
+    modes = ["orbital", "reactive", "apf", "dwa", "dwa-pythonrobotics"]
+    out = tmp_path / "out"
+    assert cli.main(["--worlds-file", str(path), "--modes", ",".join(modes), "--param", "t_max=40",
+                     "--out", str(out), "--no-progress"]) == 0
+    rows = report.read_csv(str(out / "runs.csv"))
+    assert sorted((r["world"], r["mode"]) for r in rows) == sorted((w, m) for w in ("4", "9") for m in modes)
+    summary = json.loads((out / "summary.json").read_text())
+    assert list(summary["paired"]) == ["all worlds", "apf:orbital", "dwa:orbital", "dwa-pythonrobotics:orbital"]
+    assert summary["configs"]["dwa-pythonrobotics"]["params"]["v_max"] == 1.0  # PythonRobotics' max speed

@@ -139,7 +139,7 @@ def _cost(v, w, p, theta0, world: World, params: Params, steps: int):
 
 def resolve(params: Params) -> DynamicWindow:
     """The grid that holds every configuration of `params` (concrete): the most samples a window of
-    width 2 a dt can have on each axis (plus one for rounding), and the most roll-forward steps."""
+    width 2 a dt can have on each axis, and the most roll-forward steps."""
     leaves = [params.dwa_accel, params.dwa_yaw_accel, params.dt, params.dwa_v_resolution,
               params.dwa_w_resolution, params.dwa_horizon, params.dwa_step]
     if any(isinstance(x, jax.core.Tracer) for x in leaves):
@@ -148,5 +148,7 @@ def resolve(params: Params) -> DynamicWindow:
     a, alpha, dt, v_res, w_res, horizon, step = (np.asarray(x, np.float64) for x in leaves)
     if np.any(v_res <= 0) or np.any(w_res <= 0) or np.any(step <= 0) or np.any(horizon < 0):
         raise ValueError("the dynamic window needs positive resolutions and step, and a horizon >= 0")
-    samples = lambda reach, res: int(np.max(np.ceil(2 * reach / res))) + 1  # noqa: E731
+    # A window of width 2 reach holds floor(2 reach / res) + 1 samples at most: its rounded width may exceed
+    # 2 reach by an ulp (4.000000000000001 steps of 0.01 in PythonRobotics' 0.04 m/s window: 5 samples).
+    samples = lambda reach, res: int(np.max(np.floor(2 * reach / res + 1e-6))) + 1  # noqa: E731
     return DynamicWindow(samples(a * dt, v_res), samples(alpha * dt, w_res), int(np.max(np.round(horizon / step))))
