@@ -312,9 +312,12 @@ def run(
     # evaluated on every chunk, and the rows come back in the configurations' order. The paper's modes so
     # run their own program whatever else is surveyed.
     part = -(-chunk // devices)  # worlds per device and chunk
+    # A survey smaller than a chunk computes no more slots than the power of two that holds its jobs: an
+    # idle slot costs a live one's period (a thousand times the paper's for PythonRobotics' window).
+    real = -(-min(num_worlds, chunk) // devices)
     programs = []
     for planner, members in planner_groups(configs).items():
-        width = min(slots, part * len(members))
+        width = min(slots, part * len(members), 1 << max(real * len(members) - 1, 0).bit_length())
         params = jax.tree.map(jnp.asarray, stack_params([configs[c] for c in members], dtype))
         programs.append((members, params, _sharded_chunk(devices, num_steps, width, min_slots, planner),
                          np.array(slot_widths(width, min_slots))))

@@ -102,11 +102,12 @@ def test_paper_modes_give_the_same_rows_beside_orbital_plus_and_other_planners()
     for name in alone:
         np.testing.assert_array_equal(mixed[name][[1, 4]], alone[name], err_msg=name)
     assert not mixed["collided"][[0, 3]].any()  # the plus rows are the plus modes' (safe tracking)
-    # the other planners' rows are theirs: the dynamic window's (whose memory, the last v, each refilled
-    # slot starts afresh) equal its one-world rollouts
-    one = jax.vmap(lambda w: rollout(w, base, num_steps_for(base), planner="dwa"))(make(np.arange(30)))
-    np.testing.assert_array_equal(mixed["steps"][5], np.asarray(one.steps))
-    np.testing.assert_allclose(mixed["path_length"][5], np.asarray(one.path_length), rtol=1e-5)
+    # the other planners' rows are theirs: the dynamic window's, whose memory (the last v) a refilled slot
+    # starts afresh, are the same in 4 slots refilled from the queue as in the 30 slots above
+    refilled = survey.run(make, 30, survey.make_configs(base, ["dwa"]), num_steps_for(base), chunk=64, slots=4,
+                          min_slots=4, progress=False)
+    for name in refilled:
+        np.testing.assert_array_equal(refilled[name][0], mixed[name][5], err_msg=name)
     assert (mixed["switches"][2] != mixed["switches"][1]).any()
 
 
