@@ -6,9 +6,10 @@ every planner's modes on one family, into --out/<family>/; `dwa-pythonrobotics`,
 a thousand of the limit cycles' (docs/benchmarks.md), runs beside orbital on the first
 --pythonrobotics-worlds worlds of the same family (the same worlds: world i is drawn from the seed and
 i) into --out/<family>-pythonrobotics/. The tables, in Markdown, go to --out/tables.md and the terminal
-(the README's comparison table comes from here). The potential field's
-time-outs are replayed (`rollout(record=True)`) and split into runs that end at rest (speed below 1 mm/s
-over their last 10 s: a local minimum of the potential) and the others. Bad input gets one error line
+(the README's comparison table comes from here). The time-outs of the
+potential field and of the dynamic windows are replayed (`rollout(record=True)`) and split into runs that
+end at rest (speed below 1 mm/s over their last 10 s: for the field, a local minimum of the potential)
+and the others. Bad input gets one error line
 on stderr and exit status 2.
 """
 
@@ -94,8 +95,8 @@ def comparison_table(summaries: dict, modes: list[str], rest: dict) -> str:
             if c is None:
                 raise UsageError(f"{family}: the survey in --out has no mode {mode!r}; run without --plots-only")
             timeouts = _pct(c["timeout_rate"])
-            if (family, mode) in rest:
-                count, resting = rest[family, mode]
+            count, resting = rest.get((family, mode), (0, 0))
+            if count:
                 timeouts += f" ({resting} of {count})"
             pair = s["paired"].get(f"{mode}:orbital", {})
             mean_time = "—" if c["time_to_target_mean"] is None else f"{c['time_to_target_mean']:.1f}"
@@ -136,7 +137,10 @@ def _studies(args) -> str:
         for f in families:
             summaries[f].append(survey(args, f"{f}-pythonrobotics", ["--family", f, "--modes", "orbital,dwa-pythonrobotics"],
                                        worlds=args.pythonrobotics_worlds))
-    rest = {(f, "apf"): at_rest(os.path.join(args.out, f), f) for f in families if "apf" in modes}
+    # the time-outs of the planners with no orbit to stay on, replayed: at rest (a local minimum) or not
+    folders = {"apf": "", "dwa": "", "dwa-pythonrobotics": "-pythonrobotics"}
+    rest = {(f, m): at_rest(os.path.join(args.out, f + folders[m]), f, m) for f in families for m in folders
+            if m in modes}
     text = "## Planners on every family\n\n" + comparison_table(summaries, modes, rest) + "\n"
     write_atomic(os.path.join(args.out, "tables.md"), text)
     return text

@@ -361,7 +361,7 @@ def _summary(plan: Plan, results, fig11_gain, args, wall) -> dict:
     configs = plan.configs
     summary = {"configs": {}, "paired": {}}
     for c, config in enumerate(configs):
-        summary["configs"][config.name] = {"mode": config.mode, "sweep": dict(config.sweep),
+        summary["configs"][config.name] = {"mode": config.mode, "planner": config.planner, "sweep": dict(config.sweep),
                                            "params": params_to_json(config.params), **summarise(results, c)}
     for group, family in zip(plan.groups, plan.families):
         for c in group:

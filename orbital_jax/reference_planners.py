@@ -71,7 +71,8 @@ def apf_decision(state: State, scene: Scene, params: Params) -> Decision:
     gx, gy = (fx, fy) if norm2 > 0 else (1.0, 0.0)
     theta_e = math.atan2(hx * gy - hy * gx, hx * gx + hy * gy)
     theta_d_dot = (fx * jy - fy * jx) / norm2 if norm2 > 0 else 0.0
-    v, w = saturate(speed, theta_d_dot + params.k_p * theta_e, params.v_max, params.w_max)
+    w = theta_d_dot + params.k_p * theta_e if norm2 > 0 else 0.0  # at a stationary point of U: at rest
+    v, w = saturate(speed, w, params.v_max, params.w_max)
     k = min(repelling)[1] if repelling else -1
     return Decision(v, w, bool(repelling), k, 0, 0.0, 0.0)
 

@@ -126,7 +126,8 @@ def test_dynamic_window_periods_shadow_its_reference():
 def test_pythonrobotics_grid_shadows_its_reference():
     params = oj.Params().replace(**PYTHONROBOTICS)
     planner = planners.resolve("dwa", params)
-    assert planner.v_samples * planner.w_samples >= 4 * 80  # PythonRobotics' window: 4 speeds × 80 turn rates
+    # PythonRobotics' window holds 4 or 5 speeds (a rounded width of 4.000000000000001 steps) × 80 or 81 rates
+    assert (planner.v_samples, planner.w_samples) == (5, 81)
     batch, out, traj = _record(params, planner, num_steps=60, count=8)
     _shadow_dwa(params, batch, out, traj, periods=1, seed=1)
 

@@ -108,6 +108,10 @@ def test_paper_modes_give_the_same_rows_beside_orbital_plus_and_other_planners()
                           min_slots=4, progress=False)
     for name in refilled:
         np.testing.assert_array_equal(refilled[name][0], mixed[name][5], err_msg=name)
+    # and they are its: one-world rollouts of the dynamic window (float32 rounds the survey's layout apart
+    # from vmap's, and a flipped choice moves a finish by a period or two; another planner by hundreds)
+    one = jax.vmap(lambda w: rollout(w, base, num_steps_for(base), planner="dwa"))(make(np.arange(8)))
+    assert np.abs(mixed["steps"][5][:8] - np.asarray(one.steps)).max() <= 3
     assert (mixed["switches"][2] != mixed["switches"][1]).any()
 
 

@@ -261,3 +261,6 @@ def test_every_planner_runs_on_the_same_worlds_in_one_command(tmp_path):
     summary = json.loads((out / "summary.json").read_text())
     assert list(summary["paired"]) == ["all worlds", "apf:orbital", "dwa:orbital", "dwa-pythonrobotics:orbital"]
     assert summary["configs"]["dwa-pythonrobotics"]["params"]["v_max"] == 1.0  # PythonRobotics' max speed
+    assert {summary["configs"][m]["planner"] for m in modes} == {"orbital", "apf", "dwa"}
+    paths = {m: [r["path_length"] for r in rows if r["mode"] == m] for m in modes}
+    assert len({tuple(p) for m, p in paths.items() if m != "reactive"}) == 4  # four planners, four ways

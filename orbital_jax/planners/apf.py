@@ -66,7 +66,9 @@ class PotentialField:
         fx, fy = jnp.where(norm2 > 0, f[0], 1.0), jnp.where(norm2 > 0, f[1], 0.0)
         theta_e = trig.atan2(heading[0] * fy - heading[1] * fx, heading[0] * fx + heading[1] * fy)
         theta_d_dot = safe_divide(f[0] * f_dot[1] - f[1] * f_dot[0], norm2)
-        v, w = control.saturate(speed, theta_d_dot + params.k_p * theta_e, params.v_max, params.w_max)
+        # Where F = 0 (a stationary point of U) the robot stands still: v = w = 0.
+        w = jnp.where(norm2 > 0, theta_d_dot + params.k_p * theta_e, 0.0)
+        v, w = control.saturate(speed, w, params.v_max, params.w_max)
         avoid = jnp.any(repels, axis=0)
         zero = jnp.zeros_like(v)
         return Decision(v=v, w=w, avoid=avoid, obstacle=jnp.where(avoid, nearest(repels, sense.d_ro - world.obstacles[:, 2]), -1), direction=zero, rc=zero,

@@ -149,6 +149,7 @@ def resolve(params: Params) -> DynamicWindow:
     if np.any(v_res <= 0) or np.any(w_res <= 0) or np.any(step <= 0) or np.any(horizon < 0):
         raise ValueError("the dynamic window needs positive resolutions and step, and a horizon >= 0")
     # A window of width 2 reach holds floor(2 reach / res) + 1 samples at most: its rounded width may exceed
-    # 2 reach by an ulp (4.000000000000001 steps of 0.01 in PythonRobotics' 0.04 m/s window: 5 samples).
-    samples = lambda reach, res: int(np.max(np.floor(2 * reach / res + 1e-6))) + 1  # noqa: E731
+    # 2 reach by an ulp (4.000000000000001 steps of 0.01 in PythonRobotics' 0.04 m/s window: 5 samples), and
+    # a float32 count by a few of its ulps (the slack: 1e-3 samples).
+    samples = lambda reach, res: int(np.max(np.floor(2 * reach / res + 1e-3))) + 1  # noqa: E731
     return DynamicWindow(samples(a * dt, v_res), samples(alpha * dt, w_res), int(np.max(np.round(horizon / step))))
