@@ -123,8 +123,9 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(argv)
         if args.survey_worlds is not None and args.survey_worlds < 1:
             raise UsageError(f"--survey-worlds must be at least 1, got {args.survey_worlds}")
-        from orbital_jax import plotting
+        from orbital_jax import compile_cache, plotting
 
+        compile_cache.enable()
         data = plotting.load_survey(args.survey) if args.survey else None
         _check_out(args.out)
     except (UsageError, ValueError) as error:  # SurveyDataError is a ValueError

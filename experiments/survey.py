@@ -71,6 +71,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--devices", type=int, default=0,
                    help="devices to shard the worlds over (default 0: all; on a CPU, one per core)")
     p.add_argument("--x64", action="store_true", help="run in float64 (default float32)")
+    p.add_argument("--no-compile-cache", action="store_true",
+                   help="compile every program afresh instead of loading it from the persistent cache "
+                        "(default: ~/.cache/orbital_jax/xla, or the folder ORBITAL_JAX_COMPILE_CACHE names; "
+                        "ORBITAL_JAX_COMPILE_CACHE=off turns it off)")
     p.add_argument("--worlds-file", metavar="FILE",
                    help="JSON world file (docs/reference.md) instead of random worlds; not with --worlds, "
                         "--family or --obstacles. Replays failures.json")
@@ -726,7 +730,10 @@ def main(argv=None) -> int:
             import jax
 
             jax.config.update("jax_enable_x64", True)
+        from orbital_jax import compile_cache
         from orbital_jax.worldfile import WorldFileError
+
+        compile_cache.enable(args.no_compile_cache)
 
         try:
             plan = _configure(args)

@@ -264,3 +264,35 @@ def test_every_planner_runs_on_the_same_worlds_in_one_command(tmp_path):
     assert {summary["configs"][m]["planner"] for m in modes} == {"orbital", "apf", "dwa"}
     paths = {m: [r["path_length"] for r in rows if r["mode"] == m] for m in modes}
     assert len({tuple(p) for m, p in paths.items() if m != "reactive"}) == 4  # four planners, four ways
+
+
+def test_the_compile_cache_folder_follows_flag_and_environment():
+    from orbital_jax.compile_cache import cache_dir
+
+    home = {"HOME": "/h", "XDG_CACHE_HOME": "/c"}
+    assert cache_dir(False, home) == "/c/orbital_jax/xla"
+    assert cache_dir(False, {**home, "ORBITAL_JAX_COMPILE_CACHE": "/mine"}) == "/mine"
+    assert cache_dir(False, {**home, "ORBITAL_JAX_COMPILE_CACHE": "/mine", "JAX_COMPILATION_CACHE_DIR": "/jax"}) == "/jax"
+    assert cache_dir(False, {**home, "ORBITAL_JAX_COMPILE_CACHE": "off", "JAX_COMPILATION_CACHE_DIR": "/jax"}) is None
+    assert cache_dir(True, {**home, "JAX_COMPILATION_CACHE_DIR": "/jax"}) is None
+
+
+def test_a_second_identical_survey_loads_its_programs_from_the_cache(tmp_path):
+    """Two identical orbital-survey processes with ORBITAL_JAX_COMPILE_CACHE: the first stores its
+    programs, the second adds none and writes the same runs.csv; --no-compile-cache stores nothing."""
+    import subprocess
+    import sys
+
+    cache = tmp_path / "cache"
+    env = {k: v for k, v in os.environ.items() if not k.startswith("JAX_")}
+    env["ORBITAL_JAX_COMPILE_CACHE"] = str(cache)
+
+    def survey(out, *flags):
+        subprocess.run([sys.executable, "-m", "experiments.survey", "--worlds", "4", "--no-oracle", "--no-progress",
+                        "--out", str(tmp_path / out), *flags], env=env, check=True, capture_output=True)
+        return sorted(p.name for p in cache.iterdir()) if cache.exists() else []
+
+    assert survey("none", "--no-compile-cache") == []
+    first = survey("first")
+    assert first and survey("second") == first
+    assert (tmp_path / "first" / "runs.csv").read_bytes() == (tmp_path / "second" / "runs.csv").read_bytes()
