@@ -4,8 +4,10 @@ Every trajectory is a `rollout(..., record=True)`; all scenario runs go through 
 (orbital_jax.plotting.simulate). Without --survey a small survey (300 paper worlds, 32 with --quick) is
 run into a temporary folder with experiments.survey and plotted. Writes into figures/ under the current
 working directory unless --out is given (regenerate the committed gallery explicitly, from the repository
-root: `orbital-figures --out docs/figures`). Prints each written path. Bad input gets one error line on
-stderr and exit status 2.
+root: `orbital-figures --out docs/figures`). With --animate NAME (a scenario) or --worlds-file F --world I
+it writes instead an animated GIF of that run under each of --modes, side by side
+(orbital_jax.animation). Prints each written path. Bad input gets one error line on stderr and exit
+status 2.
 """
 
 from __future__ import annotations
@@ -28,6 +30,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quick", action="store_true", help="reduced sizes (32 survey worlds, coarser fields)")
     p.add_argument("--survey-worlds", type=int, default=None,
                    help="worlds of the survey run when --survey is not given (default 300, 32 with --quick)")
+    p.add_argument("--animate", metavar="NAME",
+                   help="instead of the figures, an animated GIF of the run in scenario NAME (fig3, fig7, fig8, "
+                        "fig9, fig11, deep-u, wall-gap) into --out/animation_NAME.gif (default none)")
+    p.add_argument("--worlds-file", metavar="FILE",
+                   help="with --world: animate world I of this world file instead of a scenario (default none)")
+    p.add_argument("--world", type=int, metavar="I", help="the index of the world in --worlds-file (default none)")
+    p.add_argument("--modes", default="orbital",
+                   help="comma-separated modes of the animation, side by side (default orbital)")
     return p
 
 
@@ -113,6 +123,43 @@ def _around(world, index: int, half: float) -> tuple[float, float, float, float]
     return x - half, x + half, y - half, y + half
 
 
+def _animated_scene(args):
+    """(name, world, base params) of --animate or --worlds-file/--world, None for the figures; the modes
+    are checked too. Bad input is a UsageError (or a WorldFileError, a ValueError)."""
+    from orbital_jax import Params, scenarios, worldfile
+    from orbital_jax.survey import MODES
+
+    if args.world is not None and not args.worlds_file or args.worlds_file and args.world is None:
+        raise UsageError("--worlds-file and --world go together")
+    if args.animate and args.worlds_file:
+        raise UsageError("--animate NAME or --worlds-file F --world I, not both")
+    bad = [m for m in args.modes.split(",") if m not in MODES]
+    if bad:
+        raise UsageError(f"--modes: unknown mode {bad[0]!r}")
+    if args.worlds_file:
+        base, worlds = worldfile.loads(worldfile.read(args.worlds_file), source=args.worlds_file)
+        if not 0 <= args.world < len(worlds):
+            raise UsageError(f"--world {args.world}: {args.worlds_file} has worlds 0 to {len(worlds) - 1}")
+        return f"world{args.world}", worlds[args.world], base
+    if args.animate is None:
+        return None
+    named = {**scenarios.SCENARIOS, **scenarios.TRAPS}
+    if args.animate not in named:
+        raise UsageError(f"--animate {args.animate}: no such scenario; choose from {', '.join(named)}")
+    return args.animate, named[args.animate](Params()), Params()
+
+
+def animate(args, name: str, world, base) -> str:
+    """The run of `world` under each of --modes, side by side, into --out/animation_<name>.gif."""
+    from orbital_jax import animation, plotting
+    from orbital_jax.survey import MODES, PLANNER_OF
+
+    modes = args.modes.split(",")
+    runs = plotting.simulate([(world, base.replace(**MODES[m]), PLANNER_OF.get(m, "orbital")) for m in modes])
+    titles = [f"{m}: {plotting.describe(r)}" for m, r in zip(modes, runs)]
+    return animation.animate(runs, titles, os.path.join(args.out, f"animation_{name}.gif"))
+
+
 def _run_survey(folder: str, worlds: int) -> None:
     """A small paper-family survey (orbital vs reactive) into `folder`, its table discarded."""
     run_survey_quietly(["--worlds", str(worlds), "--chunk", str(worlds), "--out", folder, "--no-progress"])
@@ -127,10 +174,14 @@ def main(argv=None) -> int:
 
         compile_cache.enable()
         data = plotting.load_survey(args.survey) if args.survey else None
+        scene = _animated_scene(args)
         _check_out(args.out)
     except (UsageError, ValueError) as error:  # SurveyDataError is a ValueError
         print(f"orbital-figures: error: {error}", file=sys.stderr)
         return 2
+    if scene is not None:
+        print(animate(args, *scene), flush=True)
+        return 0
 
     dpi = plotting.DPI
     if args.quick:

@@ -21,6 +21,9 @@ from matplotlib.text import Text  # noqa: E402
 
 from experiments import figures  # noqa: E402
 from orbital_jax import Params, plotting, scenarios  # noqa: E402
+from outputs import one_error_line  # noqa: E402
+
+EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_worlds.json")
 
 EXPECTED = figures.FIGURE_FILES + plotting.SURVEY_FILES
 
@@ -134,3 +137,27 @@ def test_failure_page_fits_its_figure(failures):
         assert sum(ax.axison for ax in fig.axes) == 1 and fig.legends
     else:
         assert "no failing world in this survey" in texts and not fig.legends
+
+
+def test_an_animation_has_a_frame_per_drawn_period_and_both_panels(tmp_path):
+    from PIL import Image
+
+    from orbital_jax import animation
+
+    p = Params(t_max=30.0)
+    runs = plotting.simulate([(scenarios.fig7(p), p), (scenarios.fig7(p), p.replace(orbital=False))])
+    path = animation.animate(runs, ["orbital", "reactive"], str(tmp_path / "a.gif"), max_frames=6)
+    frames = animation.frame_periods([r.steps for r in runs], 6)
+    assert frames[0] == 0 and frames[-1] == max(r.steps for r in runs) and len(frames) <= 7
+    with Image.open(path) as gif:
+        assert gif.n_frames == len(frames) and gif.size[0] > gif.size[1]  # two panels side by side
+    assert [f.name for f in tmp_path.iterdir()] == ["a.gif"]  # no partial file left
+
+
+@pytest.mark.parametrize("argv, expect", [(["--animate", "fig4"], "no such scenario"),
+                                          (["--world", "1"], "go together"),
+                                          (["--animate", "fig3", "--modes", "orbital,bug"], "unknown mode 'bug'"),
+                                          (["--worlds-file", EXAMPLE, "--world", "3"], "has worlds 0 to 2")])
+def test_bad_animation_input_is_one_line(tmp_path, capsys, argv, expect):
+    one_error_line(figures.main(["--out", str(tmp_path / "out"), *argv]), capsys, expect)
+    assert not (tmp_path / "out").exists()

@@ -1,0 +1,93 @@
+"""Animated runs: one recorded rollout per panel (side by side for several modes), as a GIF.
+
+Each frame shows, per panel, the world (obstacles, circles of influence, target), the trajectory so far,
+the robot's disc (R_R) and heading, and while it avoids: the obstacle it acts on and its limit cycle
+(radius R_c); the title carries the time. Written by matplotlib's Pillow writer (Pillow is a matplotlib
+dependency) into a temporary file renamed into place, so a failed run leaves no half-written GIF.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from typing import Sequence
+
+import numpy as np
+from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.figure import Figure
+from matplotlib.patches import Circle
+
+from .plotting import AVOIDANCE_COLOUR, Run, _finish_axes, plot_world, world_limits
+
+MAX_FRAMES = 200  # a longer run is drawn every k-th period
+
+
+def frame_periods(run_steps: Sequence[int], max_frames: int = MAX_FRAMES) -> np.ndarray:
+    """The periods drawn: every k-th of the longest run (k the least that keeps `max_frames` frames),
+    and its last one."""
+    last = max(run_steps)
+    stride = max(1, math.ceil((last + 1) / max_frames))
+    return np.unique(np.append(np.arange(0, last + 1, stride), last))
+
+
+def animate(runs: Sequence[Run], titles: Sequence[str], path: str, fps: float = 10.0,
+            max_frames: int = MAX_FRAMES) -> str:
+    """Write the runs (recorded rollouts of `plotting.simulate`) side by side as an animated GIF at
+    `path`; returns `path`."""
+    fig = Figure(figsize=(5.0 * len(runs), 5.4), layout="constrained")
+    axes = np.atleast_1d(fig.subplots(1, len(runs)))
+    panels = []
+    for ax, run, title in zip(axes, runs, titles):
+        plot_world(ax, run.world, run.params, robot=False, influence=True)
+        pose = np.asarray(run.trajectory.pose)
+        _finish_axes(ax, *world_limits(run.world, run.params, [run.path()], pad=0.4))
+        radius = float(run.params.robot_radius)
+        panels.append(dict(
+            run=run, pose=pose, title=title, ax=ax,
+            path=ax.plot([], [], color="tab:blue", lw=1.5, zorder=5)[0],
+            robot=ax.add_patch(Circle(pose[0, :2], radius, fill=False, edgecolor="k", lw=1.2, zorder=6)),
+            heading=ax.plot([], [], color="k", lw=1.5, zorder=6)[0],
+            active=ax.add_patch(Circle((0, 0), 0, fill=False, edgecolor=AVOIDANCE_COLOUR, lw=2.0, zorder=5,
+                                       visible=False)),
+            cycle=ax.add_patch(Circle((0, 0), 0, fill=False, edgecolor=AVOIDANCE_COLOUR, ls="--", lw=1.2,
+                                      zorder=5, visible=False))))
+
+    def draw(t):
+        artists = []
+        for panel in panels:
+            run, pose = panel["run"], panel["pose"]
+            k = min(int(t), run.steps, len(pose) - 1)  # a finished run stays on its last pose
+            x, y, theta = pose[k]
+            panel["path"].set_data(pose[:k + 1, 0], pose[:k + 1, 1])
+            panel["robot"].center = (x, y)
+            reach = float(run.params.robot_radius)
+            panel["heading"].set_data([x, x + reach * math.cos(theta)], [y, y + reach * math.sin(theta)])
+            obstacle = int(run.trajectory.obstacle[k]) if k < run.steps else -1
+            for patch in (panel["active"], panel["cycle"]):
+                patch.set_visible(obstacle >= 0)
+            if obstacle >= 0:
+                cx, cy, ro = np.asarray(run.world.obstacles)[obstacle]
+                panel["active"].center = panel["cycle"].center = (cx, cy)
+                panel["active"].set_radius(ro)
+                panel["cycle"].set_radius(float(run.trajectory.rc[k]))
+            panel["ax"].set_title(f"{panel['title']}\nt = {k * run.dt:.1f} s", fontsize=10)
+            artists += [panel["path"], panel["robot"], panel["heading"], panel["active"], panel["cycle"]]
+        return artists
+
+    frames = frame_periods([r.steps for r in runs], max_frames)
+    movie = FuncAnimation(fig, draw, frames=frames, blit=False)
+    folder = os.path.dirname(os.path.abspath(path))
+    os.makedirs(folder, exist_ok=True)
+    handle, partial = tempfile.mkstemp(suffix=".gif", dir=folder)
+    os.close(handle)
+    mask = os.umask(0)
+    os.umask(mask)
+    os.chmod(partial, 0o666 & ~mask)  # as an ordinary new file would be, not mkstemp's 0600
+    try:
+        movie.save(partial, writer=PillowWriter(fps=fps))
+        os.replace(partial, path)
+    except BaseException:
+        os.unlink(partial)
+        raise
+    return path
