@@ -28,7 +28,8 @@ SMALL = {  # values substituted into each notebook's "parameters" cell
     "02_survey.ipynb": {"NUM_WORLDS": 64, "SWEEP_WORLDS": 32},
 }
 EXPECTED = {  # text each notebook must print
-    "01_one_world.ipynb": ["fig. 3, orbital", "fig. 3, reactive", "slalom, orbital", "no recompilation"],
+    "01_one_world.ipynb": ["fig. 3, orbital", "fig. 3, reactive", "slalom, orbital", "no recompilation",
+                           "animation:"],
     "02_survey.ipynb": ["64 worlds × 2 configs", "time gain orbital vs reactive", "failures:",
                         "32 worlds × 6 configs", "paired gain of orbital over reactive per margin"],
 }
