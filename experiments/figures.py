@@ -152,10 +152,10 @@ def _animated_scene(args):
 def animate(args, name: str, world, base) -> str:
     """The run of `world` under each of --modes, side by side, into --out/animation_<name>.gif."""
     from orbital_jax import animation, plotting
-    from orbital_jax.survey import MODES, PLANNER_OF
+    from orbital_jax.survey import MODES, planner_of
 
     modes = args.modes.split(",")
-    runs = plotting.simulate([(world, base.replace(**MODES[m]), PLANNER_OF.get(m, "orbital")) for m in modes])
+    runs = plotting.simulate([(world, base.replace(**MODES[m]), planner_of(m)) for m in modes])
     titles = [f"{m}: {plotting.describe(r)}" for m, r in zip(modes, runs)]
     return animation.animate(runs, titles, os.path.join(args.out, f"animation_{name}.gif"))
 

@@ -76,9 +76,9 @@ def ends_at_rest(scenes, params, mode: str) -> list[bool]:
     """Whether each world's run of `mode` (replayed with `rollout(record=True)`) ends at rest: |v| < AT_REST
     over its last REST_WINDOW seconds."""
     from orbital_jax import plotting
-    from orbital_jax.survey import PLANNER_OF
+    from orbital_jax.survey import planner_of
 
-    runs = plotting.simulate([(world, params, PLANNER_OF.get(mode, "orbital")) for world in scenes])
+    runs = plotting.simulate([(world, params, planner_of(mode)) for world in scenes])
     window = int(round(REST_WINDOW / float(params.dt)))
     return [bool(np.all(np.abs(r.trajectory.v[max(r.steps - window, 0):r.steps]) < AT_REST)) for r in runs]
 

@@ -750,10 +750,10 @@ def failing_runs(failures: tuple, limit: int = 6) -> list[tuple[dict, str, str, 
         for k in order:
             if queues[k] and len(picked) < limit:
                 picked.append(queues[k].pop(0))
-    from .survey import PLANNER_OF
+    from .survey import planner_of
 
     # each replayed by its configuration's planner (the mode, the name's first word)
-    runs = simulate([(world, p, PLANNER_OF.get(config.split()[0], "orbital")) for _, config, _, world, p in picked])
+    runs = simulate([(world, p, planner_of(config.split()[0])) for _, config, _, world, p in picked])
     return [(meta, config, kind, run) for (meta, config, kind, _, _), run in zip(picked, runs)]
 
 

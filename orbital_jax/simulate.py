@@ -25,7 +25,6 @@ import jax.numpy as jnp
 
 from . import control, perception, planners
 from .planners import Sense
-from .planners import orbital as orbital_planner
 from .metrics import fold_clearance, initial_metrics, outcome, update_metrics
 from .types import Outcome, Params, State, Trajectory, World
 
@@ -38,11 +37,6 @@ def planner_for(params: Params, planner=None):
     if planner is None:
         planner = "orbital"
     return planners.resolve(planner, params) if isinstance(planner, str) else planner
-
-
-def uses_plus(params: Params) -> bool:
-    """Whether `params` may switch an orbital-plus mechanism on (`planners.orbital.uses_plus`)."""
-    return orbital_planner.uses_plus(params)
 
 
 def init_state(world: World, params: Params, planner=None) -> State:

@@ -59,6 +59,11 @@ MODES: dict[str, dict[str, bool]] = {
 # The planner family of each mode (`planners.FAMILIES`); the modes not listed are the orbital planner's.
 PLANNER_OF: dict[str, str] = {"apf": "apf", "dwa": "dwa", "dwa-pythonrobotics": "dwa"}
 
+
+def planner_of(mode: str) -> str:
+    """The planner family that runs `mode` (`PLANNER_OF`, else the orbital planner)."""
+    return PLANNER_OF.get(mode, "orbital")
+
 # Params fields read when a world is built rather than while it runs: the default target radius of a world
 # that gives none, and the robot radius and margin with which the families keep the start and the target
 # outside every circle of influence (and world files check that no obstacle holds them). Configurations that
@@ -111,7 +116,7 @@ def make_configs(base: Params, modes: Sequence[str], sweep: Mapping[str, Sequenc
         point = tuple(zip(keys, values))
         for mode in modes:
             configs.append(Config(mode, point, base.replace(**dict(point), **MODES[mode]),
-                                  PLANNER_OF.get(mode, "orbital")))
+                                  planner_of(mode)))
     return configs
 
 
