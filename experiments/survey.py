@@ -27,7 +27,7 @@ from experiments._cli import Parser, UsageError, check_out_dir
 # Random-world flags: None when not given, so that a world file given with them is an error, not ignored.
 RANDOM_WORLD_DEFAULTS = {"worlds": 1000, "family": "paper", "obstacles": 25}
 # Family parameters (worlds.FAMILY_PARAMS) and the robot's radius, which a family point sets for its runs.
-FAMILY_KEYS = ("obstacles", "r_min", "r_max", "max_overlap", "robot_radius")
+FAMILY_KEYS = ("obstacles", "r_min", "r_max", "max_overlap", "obstacle_speed", "robot_radius")
 OUTPUTS = ("runs.csv", "summary.json", "failures.json")
 
 
@@ -39,8 +39,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="orbital-survey", description=__doc__.splitlines()[0],
                epilog="Params, from lowest to highest precedence: the defaults (docs/reference.md), the world "
                       "file's \"params\", --param, --sweep; the modes set their own flags, which --param and "
-                      "--sweep may not set. Params fields: " + ", ".join(PARAM_NAMES) + ". Outputs and their "
-                      "columns: docs/reference.md.")
+                      "--sweep may not set. Params fields: " + ", ".join(PARAM_NAMES) + ". Uncertainty "
+                      "(docs/robustness.md), each redrawn every period from the world's key: obstacle_noise [m] "
+                      "and radius_noise [m] (standard deviations of each perceived obstacle centre, per axis, "
+                      "and radius), pose_noise [m] and heading_noise [rad] (of the robot's own pose "
+                      "estimate), sensing_range [m] (obstacles whose surface is farther are not seen; inf, "
+                      "the default: unlimited), v_noise [m/s] and w_noise [rad/s] (added to the applied "
+                      "speeds); family parameter obstacle_speed [m/s] (each obstacle moves at it in a random "
+                      "direction). Outputs and their columns: docs/reference.md.")
     p.add_argument("--worlds", type=int, help="number of random worlds (default 1000)")
     p.add_argument("--obstacles", type=int, help="obstacles per world (default 25)")
     p.add_argument("--family", help=f"random world family: {', '.join(FAMILIES)} (default paper)")
@@ -51,7 +57,8 @@ def build_parser() -> argparse.ArgumentParser:
                         "(world i from the same key at every point), all points run in one batch; several "
                         "--family-sweep flags make a grid")
     p.add_argument("--seed", type=int, default=0,
-                   help="world i is drawn from fold_in(key(seed), i); also seeds the bootstrap (default 0)")
+                   help="world i is drawn from fold_in(key(seed), i), its noise from that key's noise "
+                        "stream (a world file's world of id i too); also seeds the bootstrap (default 0)")
     p.add_argument("--modes", default="orbital,reactive",
                    help=f"comma-separated configurations, of: {', '.join(MODES)} (default orbital,reactive)")
     p.add_argument("--pair", action="append", default=[], metavar="A:B",
@@ -217,7 +224,7 @@ def _configure(args) -> Plan:
     for config in configs:
         check_params(config.params, where=config.name)
     if args.worlds_file:  # each group's worlds built (and checked) with its own params, before any work
-        batches = [stack_worlds(build(raw_worlds, configs[g[0]].params)) for g in groups]
+        batches = [stack_worlds(build(raw_worlds, configs[g[0]].params, args.seed)) for g in groups]
 
         def world_chunk(indices, g):
             return slicer(batches[g])(indices)
@@ -296,9 +303,12 @@ def _pad_slots(batch, slots: int):
     extra = slots - batch.obstacles.shape[1]
     if extra == 0:
         return batch
+    motion = batch.motion
+    if motion is not None:
+        motion = dataclasses.replace(motion, velocity=np.pad(np.asarray(motion.velocity), ((0, 0), (0, extra), (0, 0))))
     return dataclasses.replace(jax.tree.map(np.asarray, batch),
                                obstacles=np.pad(np.asarray(batch.obstacles), ((0, 0), (0, extra), (0, 0))),
-                               valid=np.pad(np.asarray(batch.valid), ((0, 0), (0, extra))))
+                               valid=np.pad(np.asarray(batch.valid), ((0, 0), (0, extra))), motion=motion)
 
 
 def _warn_about_ends(plan: Plan, args) -> None:
@@ -413,9 +423,13 @@ def _failures(plan: Plan, results):
     (at 10^6 worlds about 300 000 fail: the file is streamed, not held in memory). A sweep over a world
     parameter builds each point's worlds with its own value: a world is written once, as built for the
     first group of configurations in which it failed."""
+    from orbital_jax.noise import resolve
     from orbital_jax.stats import failure_type
+    from orbital_jax.survey import stack_params
     from orbital_jax.worldfile import world_to_json
 
+    # Noisy runs replay only with their worlds' noise keys: failures.json then carries them.
+    noisy = resolve(stack_params(plan.configs, np.float64)).drawn
     bad = results["collided"] | ~results["reached"]
     first = np.full(plan.num_worlds, len(plan.groups))
     for g in reversed(range(len(plan.groups))):
@@ -430,7 +444,7 @@ def _failures(plan: Plan, results):
                     cfg.name: failure_type(results["reached"][c, i], results["collided"][c, i],
                                            results["switches"][c, i])
                     for c, cfg in enumerate(plan.configs) if bad[c, i]}}
-                yield world_to_json(_world_at(batch, j), meta, id=plan.world_ids[i])
+                yield world_to_json(_world_at(batch, j), meta, id=plan.world_ids[i], with_key=noisy)
 
 
 def _fig11_gain(plan: Plan, args, dtype):
@@ -644,7 +658,8 @@ def _params_line(plan: Plan) -> str:
     mode_set = {k for c in plan.configs for k in MODES[c.mode]}
     swept = [k for k, _ in plan.configs[0].sweep]
     default = params_to_json(Params())
-    cells = [f"{k}={str(v).lower() if isinstance(v, bool) else f'{v:g}'}{'*' if v != default[k] else ''}"
+    shown = lambda v: str(v).lower() if isinstance(v, bool) else "inf" if v is None else f"{v:g}"  # noqa: E731
+    cells = [f"{k}={shown(v)}{'*' if v != default[k] else ''}"
              for k, v in params_to_json(plan.base).items() if k not in mode_set and k not in swept]
     return ("params (* not the default): " + " ".join(cells)
             + (f"; swept: {', '.join(swept)}" if swept else ""))

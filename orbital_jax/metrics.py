@@ -6,6 +6,7 @@ import dataclasses
 
 import jax.numpy as jnp
 
+from .motion import world_at
 from .perception import clearance
 from .safe import safe_hypot
 from .types import Metrics, Outcome, Params, State, World
@@ -71,7 +72,8 @@ def update_metrics(m: Metrics, state: State, p_new, avoid, w, world: World, para
 def outcome(state: State, world: World, params: Params) -> Outcome:
     """Per-world results of a finished rollout; times in seconds, NaN where the event did not happen
     (a naive mean over every world is then NaN, not a plausible number with −1s mixed in)."""
-    m = fold_clearance(state.metrics, clearance(state.pose[:2], world, params), state.t)
+    # The final pose against the obstacles where they stand then (`motion`).
+    m = fold_clearance(state.metrics, clearance(state.pose[:2], world_at(world, state.t, params.dt), params), state.t)
     dt = params.dt
     return Outcome(
         reached=m.reached,

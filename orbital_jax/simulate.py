@@ -23,7 +23,7 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from . import control, perception, planners
+from . import control, motion, noise as noise_model, perception, planners
 from .planners import Sense
 from .metrics import fold_clearance, initial_metrics, outcome, update_metrics
 from .types import Outcome, Params, State, Trajectory, World
@@ -37,6 +37,12 @@ def planner_for(params: Params, planner=None):
     if planner is None:
         planner = "orbital"
     return planners.resolve(planner, params) if isinstance(planner, str) else planner
+
+
+def noise_for(params: Params, noise=None) -> noise_model.Noise:
+    """The perturbations a run with `params` computes (`noise.Noise`): `noise` itself, or by default those
+    `params` may switch on (`noise.resolve`; a tracer counts as on)."""
+    return noise_model.resolve(params) if noise is None else noise
 
 
 def init_state(world: World, params: Params, planner=None) -> State:
@@ -62,20 +68,28 @@ def finished(state: State, params: Params):
     return m.reached | (state.t >= n_max) | (params.stop_on_collision & m.collided)
 
 
-def _period(state: State, world: World, params: Params, planner):
+def _period(state: State, world: World, params: Params, planner, noise):
     """One period (docs/method.md steps 1–12): what every planner senses, the safety check of the pose,
-    the planner's decision, the unicycle and the metrics; the next state and the period's record."""
+    the planner's decision, the unicycle and the metrics; the next state and the period's record. The
+    obstacles stand where they are after `state.t` periods (`motion`); the planner perceives them, and
+    its own pose, through `noise`, and its command is applied with the actuator noise (`noise`)."""
     p, theta = state.pose[:2], state.pose[2]
     # One sine and cosine of θ per period: the barrier makes XLA compute them once; without it XLA copies
     # `trig.cos_sin` into every fusion that reads the heading (about 230 more element operations a period).
     heading = jax.lax.optimization_barrier(control.heading_vector(theta))
-    d_ro = perception.distances(p, world)
+    truth = motion.world_at(world, state.t, params.dt)
+    d_ro = perception.distances(p, truth)
     # The safety check of the pose the robot stands on reuses D_RO (step 12 of method.md, moved here so
     # that no second pass over the obstacles is needed); a run stopping on collision halts right here.
-    checked = fold_clearance(state.metrics, perception.clearance_from(d_ro, world, params), state.t)
+    checked = fold_clearance(state.metrics, perception.clearance_from(d_ro, truth, params), state.t)
     halt = params.stop_on_collision & checked.collided
-    decision, memory = planner.act(state.memory, Sense(p, heading, d_ro), state, world, params)
-    v, w, avoid = decision.v, decision.w, decision.avoid
+    seen, p_seen, theta_seen, d_ro_seen, drawn = noise_model.perceive(noise, truth, p, theta, d_ro, state.t, params)
+    heading_seen = (jax.lax.optimization_barrier(control.heading_vector(theta_seen)) if theta_seen is not theta
+                    else heading)
+    decision, memory = planner.act(state.memory, Sense(p_seen, heading_seen, d_ro_seen, theta_seen), state, seen,
+                                   params)
+    v, w = noise_model.actuate(noise, decision.v, decision.w, drawn, params)
+    avoid = decision.avoid
     _, _, v1 = control.attraction_law(p, heading, world.target, params)
 
     dt = params.dt
@@ -99,6 +113,7 @@ def _period(state: State, world: World, params: Params, planner):
         v2=decision.v2,
         v=v,
         w=w,
+        obstacles=None if world.motion is None else truth.obstacles,
     )
     return _select(halt, dataclasses.replace(state, metrics=checked), new), record, halt
 
@@ -118,6 +133,7 @@ def _frozen_record(state: State, world: World, params: Params, record: Trajector
         v2=zero,
         v=zero,
         w=zero,
+        obstacles=record.obstacles,
     )
 
 
@@ -125,41 +141,44 @@ def _select(keep, old, new):
     return jax.tree.map(lambda a, b: jnp.where(keep, a, b), old, new)
 
 
-def _step_with_record(state: State, world: World, params: Params, planner):
+def _step_with_record(state: State, world: World, params: Params, planner, noise):
     done = finished(state, params)
-    new, record, halt = _period(state, world, params, planner)
+    new, record, halt = _period(state, world, params, planner, noise)
     frozen = _frozen_record(state, world, params, record)
     return _select(done, state, new), _select(done | halt, frozen, record)
 
 
-def step(state: State, world: World, params: Params, planner=None) -> State:
+def step(state: State, world: World, params: Params, planner=None, noise=None) -> State:
     """One control period of one world (a finished world is returned unchanged), with `planner` (static,
     see `planner_for`; default the orbital planner, with the orbital-plus mechanisms unless `params` is
     known to switch none on: pass `planners.orbital.Orbital()` under `jit` or `vmap` for the paper's
-    modes alone, about a quarter of the cost, docs/benchmarks.md)."""
+    modes alone, about a quarter of the cost, docs/benchmarks.md) and the perturbations `noise` (static,
+    see `noise_for`; pass `noise.Noise()` under `jit` or `vmap` for the noiseless simulator)."""
     done = finished(state, params)
-    new, _, _ = _period(state, world, params, planner_for(params, planner))
+    new, _, _ = _period(state, world, params, planner_for(params, planner), noise_for(params, noise))
     return _select(done, state, new)
 
 
-def rollout(world: World, params: Params, num_steps: int, record: bool = False, planner=None):
+def rollout(world: World, params: Params, num_steps: int, record: bool = False, planner=None, noise=None):
     """Run one world for `num_steps` periods (`lax.scan`, compiled). Returns its `Outcome`, and with
-    `record=True` also the per-period `Trajectory`. `vmap` it (or use `survey`) for many worlds.
+    `record=True` also the per-period `Trajectory` (with the obstacles' rows when they move).
+    `vmap` it (or use `survey`) for many worlds.
     `planner` (static): a planner object or a family name (`planner_for`); by default the orbital
-    planner, with the orbital-plus mechanisms compiled in unless `params` is known to switch none on
-    (under `vmap` or `jit` params are not known: pass `planners.orbital.Orbital()` there for the
-    paper's modes alone)."""
-    return _rollout(world, params, num_steps, record, planner_for(params, planner))
+    planner, with the orbital-plus mechanisms compiled in unless `params` is known to switch none on.
+    `noise` (static, `noise_for`): by default the perturbations `params` may switch on. Under `vmap` or
+    `jit` params are not known: pass `planners.orbital.Orbital()` and `noise.Noise()` there for the
+    paper's noiseless modes alone."""
+    return _rollout(world, params, num_steps, record, planner_for(params, planner), noise_for(params, noise))
 
 
-@partial(jax.jit, static_argnames=("num_steps", "record", "planner"))
-def _rollout(world: World, params: Params, num_steps: int, record: bool, planner):
+@partial(jax.jit, static_argnames=("num_steps", "record", "planner", "noise"))
+def _rollout(world: World, params: Params, num_steps: int, record: bool, planner, noise):
     state = init_state(world, params, planner)
     if record:
         final, trajectory = jax.lax.scan(
-            lambda s, _: _step_with_record(s, world, params, planner), state, None, length=num_steps
+            lambda s, _: _step_with_record(s, world, params, planner, noise), state, None, length=num_steps
         )
         return outcome(final, world, params), trajectory
-    final = jax.lax.scan(lambda s, _: (step(s, world, params, planner), None), state, None,
+    final = jax.lax.scan(lambda s, _: (step(s, world, params, planner, noise), None), state, None,
                          length=num_steps)[0]
     return outcome(final, world, params)

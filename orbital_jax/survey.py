@@ -23,7 +23,7 @@ from jax.sharding import PartitionSpec as P
 from tqdm.auto import tqdm
 
 from .metrics import outcome
-from .simulate import finished, init_state, planner_for, step
+from .simulate import finished, init_state, noise_for, planner_for, step
 from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, PLUS_MECHANISMS, Outcome, Params, World, num_steps_for
 from .planners import dwa
 
@@ -188,9 +188,9 @@ def slot_widths(slots: int, min_slots: int | None = None) -> tuple[int, ...]:
     return tuple(widths)
 
 
-@partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots", "planner"))
+@partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots", "planner", "noise"))
 def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slots: int,
-                   min_slots: int | None = None, planner=None):
+                   min_slots: int | None = None, planner=None, noise=None):
     """Outcomes (configs, worlds) of one chunk whose first `num_valid` worlds are real (the rest is
     padding and is not run), and the number of periods run at each of the `slot_widths`.
 
@@ -201,9 +201,11 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     (`slot_widths`), so the chunk's last, longest jobs do not keep a full batch busy. A job's result does
     not depend on its slot or on when it starts: each starts from `init_state` and `step` freezes it
     once finished. `planner`: the planner every config of the chunk runs (static, `simulate.planner_for`;
-    None: the orbital planner with its orbital-plus mechanisms); `run` passes the configs' own.
+    None: the orbital planner with its orbital-plus mechanisms); `noise`: the perturbations compiled in
+    (static, `noise.Noise`; None: all of them); `run` passes the configs' own.
     """
     TRACE_COUNT["chunk"] += 1
+    noise = noise_for(params, noise)
     num_configs, num_worlds = params.dt.shape[0], worlds.start.shape[0]
     jobs = num_configs * num_worlds
     live_jobs = num_configs * num_valid
@@ -217,7 +219,7 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     def body(carry):  # the slots' worlds and params are carried: gathered once per refill
         (states, job, world, p), next_job, results, periods = carry
         def period(_, s):  # a job stops at num_steps even inside a block of REFILL_EVERY periods
-            stepped = step(s, world, p, planner)
+            stepped = step(s, world, p, planner, noise)
             return jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s)
 
         states = jax.lax.fori_loop(0, REFILL_EVERY, period, states)
@@ -264,14 +266,15 @@ def _pad(batch: World, size: int) -> World:
 
 
 @functools.lru_cache(maxsize=None)
-def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, planner):
+def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, planner, noise):
     """`evaluate_chunk` on `devices` devices at once: the chunk's worlds are split into one queue per
     device along a 1-D mesh (`shard_map`), each device running its own loop with no communication."""
     mesh = jax.make_mesh((devices,), ("worlds",), axis_types=(jax.sharding.AxisType.Auto,),
                          devices=jax.local_devices()[:devices])
 
     def per_device(worlds, params, num_valid):
-        out, periods = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots, min_slots, planner)
+        out, periods = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots, min_slots, planner,
+                                      noise)
         return jax.tree.map(lambda a: a[None], out), periods[None]
 
     spec = P("worlds")
@@ -323,8 +326,12 @@ def run(
     programs = []
     for planner, members in planner_groups(configs).items():
         width = min(slots, part * len(members), 1 << max(real * len(members) - 1, 0).bit_length())
-        params = jax.tree.map(jnp.asarray, stack_params([configs[c] for c in members], dtype))
-        programs.append((members, params, _sharded_chunk(devices, num_steps, width, min_slots, planner),
+        stacked = stack_params([configs[c] for c in members], dtype)
+        params = jax.tree.map(jnp.asarray, stacked)
+        # The perturbations any member switches on (`noise.resolve`): the noiseless members of a noise
+        # sweep run in the same program, and are the noiseless runs exactly (docs/robustness.md).
+        programs.append((members, params, _sharded_chunk(devices, num_steps, width, min_slots, planner,
+                                                         noise_for(stacked)),
                          np.array(slot_widths(width, min_slots))))
 
     results = {name: [] for name in OUTCOME_NAMES}

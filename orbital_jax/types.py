@@ -74,6 +74,16 @@ class Params:
     dwa_clearance_gain: Array = 1.0  # weight of the clearance cost 1/min distance [m]
     dwa_speed_gain: Array = 1.0  # weight of the speed cost v_max − v [s/m]
     dwa_stuck_speed: Array = 0.001  # below this speed, chosen and current, the robot turns in place [m/s]
+    # Uncertainty (`noise`, docs/robustness.md): what the planner perceives and what the robot does, each
+    # redrawn every period from the world's key; all zero (and an unlimited range) is the exact, noiseless run.
+    # Collisions, clearance and the metrics are always judged on the true geometry and motion.
+    obstacle_noise: Array = 0.0  # standard deviation of each perceived obstacle centre, per axis [m]
+    radius_noise: Array = 0.0  # standard deviation of each perceived obstacle radius (kept >= 0) [m]
+    pose_noise: Array = 0.0  # standard deviation of the robot's estimate of its own position, per axis [m]
+    heading_noise: Array = 0.0  # standard deviation of the robot's estimate of its own heading [rad]
+    sensing_range: Array = math.inf  # obstacles whose surface is farther than this are not perceived [m]
+    v_noise: Array = 0.0  # standard deviation of the noise added to the applied linear speed, after saturation [m/s]
+    w_noise: Array = 0.0  # standard deviation of the noise added to the applied angular speed, after saturation [rad/s]
 
     def replace(self, **changes) -> "Params":
         unknown = set(changes) - set(PARAM_NAMES)
@@ -108,6 +118,15 @@ def num_steps_for(params: Params) -> int:
 
 
 @_pytree
+class Motion:
+    """Moving obstacles (`motion`): each centre moves at a constant velocity and reflects at the border of
+    the rectangle `bounds` (infinite bounds: no reflection). Shapes are one world's, batch axes follow."""
+
+    velocity: Array  # (N, 2) vx, vy of each obstacle [m/s]
+    bounds: Array  # (4,) x_min, y_min, x_max, y_max of the rectangle the centres stay in [m]
+
+
+@_pytree
 class World:
     """One world: robot start, target and obstacle slots (N fixed; `valid` masks the padding).
 
@@ -119,8 +138,10 @@ class World:
     heading: Array  # () initial θ [rad]
     target: Array  # (2,) target centre T [m]
     target_radius: Array  # () R_T [m]
-    obstacles: Array  # (N, 3) rows x, y, R_O [m]
+    obstacles: Array  # (N, 3) rows x, y, R_O [m] (at t = 0 when they move)
     valid: Array  # (N,) bool, False for padding slots
+    key: Array = None  # (2,) uint32, the world's noise key (`noise`; `noise.world_key`); None: none drawn
+    motion: Any = None  # `Motion` of moving obstacles (`motion`), or None: every obstacle stands still
 
     @property
     def num_slots(self) -> int:
@@ -136,9 +157,15 @@ def make_world(
     target_radius: float | None = None,
     num_slots: int | None = None,
     params: Params = Params(),
+    velocities: Sequence[Sequence[float]] | None = None,
+    bounds: Sequence[float] | None = None,
+    key=None,
 ) -> World:
     """Build a `World` of numpy arrays (float64). `heading` defaults to facing the target,
-    `target_radius` to `params.target_radius`; obstacles are padded to `num_slots` slots."""
+    `target_radius` to `params.target_radius`; obstacles are padded to `num_slots` slots. `velocities`
+    (one (vx, vy) per obstacle [m/s]) makes them move (`Motion`), reflecting at `bounds` (x_min, y_min,
+    x_max, y_max; default unbounded); `key` (2 uint32, `noise.world_key`; default 0, 0) seeds the
+    world's noise."""
     obstacles = np.asarray(obstacles, dtype=np.float64).reshape(-1, 3)
     # At least one slot: a padded, invalid slot keeps every reduction over obstacles well defined.
     n = max(len(obstacles), 1) if num_slots is None else num_slots
@@ -153,22 +180,44 @@ def make_world(
     slots = np.zeros((n, 3))
     slots[: len(obstacles)] = obstacles
     valid = np.arange(n) < len(obstacles)
-    return World(start, np.float64(heading), target, np.float64(target_radius), slots, valid)
+    motion = None
+    if velocities is not None:
+        velocity = np.zeros((n, 2))
+        velocity[: len(obstacles)] = np.asarray(velocities, dtype=np.float64).reshape(len(obstacles), 2)
+        motion = Motion(velocity, np.asarray((-math.inf, -math.inf, math.inf, math.inf) if bounds is None
+                                             else bounds, dtype=np.float64))
+    elif bounds is not None:
+        raise ValueError("bounds without velocities: nothing moves")
+    key = np.zeros(2, np.uint32) if key is None else np.asarray(key, dtype=np.uint32)
+    return World(start, np.float64(heading), target, np.float64(target_radius), slots, valid, key, motion)
 
 
 def stack_worlds(worlds: Sequence[World], num_slots: int | None = None) -> World:
-    """Stack worlds into one batched `World` (leading axis), padding every one to the same slot count."""
+    """Stack worlds into one batched `World` (leading axis), padding every one to the same slot count.
+    If some worlds move, the others get standing obstacles (zero velocities, unbounded); keys must be
+    given for all worlds or none."""
     n = max(w.num_slots for w in worlds) if num_slots is None else num_slots
+    keyed = {w.key is not None for w in worlds}
+    if len(keyed) > 1:
+        raise ValueError("some worlds have a noise key and some have none")
+    moving = any(w.motion is not None for w in worlds)
     padded = []
     for w in worlds:
         extra = n - w.num_slots
         if extra < 0:
             raise ValueError(f"a world with {w.num_slots} obstacle slots does not fit in {n}")
+        motion = w.motion
+        if moving:
+            still = Motion(np.zeros((w.num_slots, 2)), np.array([-math.inf, -math.inf, math.inf, math.inf]))
+            motion = dataclasses.replace(motion or still,
+                                         velocity=np.concatenate([np.asarray((motion or still).velocity),
+                                                                  np.zeros((extra, 2))]))
         padded.append(
             dataclasses.replace(
                 w,
                 obstacles=np.concatenate([np.asarray(w.obstacles), np.zeros((extra, 3))]),
                 valid=np.concatenate([np.asarray(w.valid), np.zeros(extra, bool)]),
+                motion=motion,
             )
         )
     return jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *padded)
@@ -227,6 +276,7 @@ class Trajectory:
     v2: Array  # (T,) V2 = ½ θ_e², eq. 11 (0 when not avoiding)
     v: Array  # (T,) applied linear speed [m/s]
     w: Array  # (T,) applied angular speed [rad/s]
+    obstacles: Array = None  # (T, N, 3) the obstacles' true rows at the start of each period when they move, else None
 
 
 @_pytree

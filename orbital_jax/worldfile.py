@@ -3,7 +3,10 @@ validation and written for replay.
 
 A world: `{"id": 17, "start": [x, y], "heading": θ, "target": [x, y], "target_radius": r,
 "obstacles": [[x, y, r], ...]}` (`id`, `heading` and `target_radius` optional; `id` is a non-negative
-integer, unique in the file, that names the world in runs.csv, by default its position). A world may carry a
+integer, unique in the file, that names the world in runs.csv, by default its position). An obstacle row
+[x, y, r, vx, vy] moves at the velocity (vx, vy) [m/s] (`motion`), its centre reflecting at the world's
+optional `"bounds": [x_min, y_min, x_max, y_max]` (without them it never turns). `"noise_key": [k0, k1]`
+(two uint32) gives the world's noise key; by default it is `noise.world_key(seed, id)`. A world may carry a
 `"meta"` object (ignored on reading: the survey writes there why a world failed). Every problem is reported
 as one `WorldFileError` naming the world index and the field.
 """
@@ -19,12 +22,15 @@ import numpy as np
 
 from .types import FLAG_NAMES, PARAM_NAMES, Params, World, make_world, stack_worlds
 
-WORLD_FIELDS = {"id", "start", "heading", "target", "target_radius", "obstacles", "meta"}
+WORLD_FIELDS = {"id", "start", "heading", "target", "target_radius", "obstacles", "bounds", "noise_key", "meta"}
 POSITIVE_PARAMS = {"dt", "t_max", "speed", "v_max", "w_max", "k", "k_p", "l1", "target_radius", "apf_rho0",
                    "dwa_v_resolution", "dwa_w_resolution", "dwa_step"}
 NON_NEGATIVE_PARAMS = {"robot_radius", "margin", "xi", "rc_growth", "pass_clearance", "apf_eta", "dwa_accel",
                        "dwa_yaw_accel", "dwa_horizon", "dwa_heading_gain", "dwa_clearance_gain", "dwa_speed_gain",
-                       "dwa_stuck_speed"}
+                       "dwa_stuck_speed", "obstacle_noise", "radius_noise", "pose_noise", "heading_noise",
+                       "v_noise", "w_noise"}
+# Params that may be infinite: an unlimited sensing range (`null` in a world file, `inf` on the command line).
+UNBOUNDED_PARAMS = {"sensing_range"}
 
 
 class WorldFileError(ValueError):
@@ -53,7 +59,11 @@ def parse_param_value(name: str, value: Any, where: str = "params") -> float | b
         if value in (True, False, 0, 1):
             return bool(value)
         raise WorldFileError(f"{where}.{name}: expected true/false or 0/1, got {json.dumps(value)}")
+    if name in UNBOUNDED_PARAMS and (value is None or value == math.inf):
+        return math.inf
     number = _number(value, f"{where}.{name}")
+    if name in UNBOUNDED_PARAMS and number <= 0:
+        raise WorldFileError(f"{where}.{name}: must be > 0 (null or inf: unlimited), got {number}")
     if name in POSITIVE_PARAMS and number <= 0:
         raise WorldFileError(f"{where}.{name}: must be > 0, got {number}")
     if name in NON_NEGATIVE_PARAMS and number < 0:
@@ -73,7 +83,7 @@ def check_params(params: Params, where: str = "params") -> Params:
     return params
 
 
-def _world(raw: Any, i: int, params: Params) -> World:
+def _world(raw: Any, i: int, params: Params, key) -> World:
     where = f"world {i}"
     if not isinstance(raw, dict):
         raise WorldFileError(f"{where}: expected an object, got {json.dumps(raw)[:40]}")
@@ -92,13 +102,14 @@ def _world(raw: Any, i: int, params: Params) -> World:
         if target_radius <= 0:
             raise WorldFileError(f"{where}: field 'target_radius' must be > 0, got {target_radius}")
     if not isinstance(raw["obstacles"], list):
-        raise WorldFileError(f"{where}: field 'obstacles' must be a list of [x, y, r]")
-    obstacles = []
+        raise WorldFileError(f"{where}: field 'obstacles' must be a list of [x, y, r] or [x, y, r, vx, vy]")
+    bounds = _bounds(raw["bounds"], f"{where}: field 'bounds'") if "bounds" in raw else None
+    obstacles, velocities = [], []
     for j, row in enumerate(raw["obstacles"]):
         at = f"{where}: field 'obstacles[{j}]'"
-        if not isinstance(row, list) or len(row) != 3:
-            raise WorldFileError(f"{at}: expected [x, y, r], got {json.dumps(row)}")
-        x, y, r = (_number(v, at) for v in row)
+        if not isinstance(row, list) or len(row) not in (3, 5):
+            raise WorldFileError(f"{at}: expected [x, y, r] or [x, y, r, vx, vy], got {json.dumps(row)}")
+        x, y, r, *velocity = (_number(v, at) for v in row)
         if r <= 0:
             raise WorldFileError(f"{at}: radius must be > 0, got {r}")
         reach = float(params.robot_radius) + r
@@ -106,8 +117,33 @@ def _world(raw: Any, i: int, params: Params) -> World:
             raise WorldFileError(f"{at}: the start {start} is inside this obstacle (robot radius included)")
         if math.dist(target, (x, y)) < reach:
             raise WorldFileError(f"{at}: the target {target} is inside this obstacle (robot radius included)")
+        if bounds is not None and any(velocity) and not (bounds[0] <= x <= bounds[2] and bounds[1] <= y <= bounds[3]):
+            raise WorldFileError(f"{at}: a moving obstacle's centre must start inside 'bounds' {bounds}")
         obstacles.append([x, y, r])
-    return make_world(start, target, obstacles, heading, target_radius, params=params)
+        velocities.append(velocity or [0.0, 0.0])
+    moving = any(len(row) == 5 for row in raw["obstacles"])
+    if bounds is not None and not moving:
+        raise WorldFileError(f"{where}: field 'bounds' without a moving obstacle ([x, y, r, vx, vy])")
+    if "noise_key" in raw:
+        key = _noise_key(raw["noise_key"], f"{where}: field 'noise_key'")
+    return make_world(start, target, obstacles, heading, target_radius, params=params,
+                      velocities=velocities if moving else None, bounds=bounds, key=key)
+
+
+def _bounds(value: Any, where: str) -> list[float]:
+    if not isinstance(value, list) or len(value) != 4:
+        raise WorldFileError(f"{where}: expected [x_min, y_min, x_max, y_max], got {json.dumps(value)}")
+    bounds = [_number(v, where) for v in value]
+    if not (bounds[0] < bounds[2] and bounds[1] < bounds[3]):
+        raise WorldFileError(f"{where}: needs x_min < x_max and y_min < y_max, got {bounds}")
+    return bounds
+
+
+def _noise_key(value: Any, where: str) -> list[int]:
+    if (not isinstance(value, list) or len(value) != 2
+            or not all(isinstance(v, int) and not isinstance(v, bool) and 0 <= v < 2**32 for v in value)):
+        raise WorldFileError(f"{where}: expected two integers in [0, 2**32), got {json.dumps(value)}")
+    return value
 
 
 def world_ids(raw_worlds: list) -> np.ndarray:
@@ -143,17 +179,20 @@ def parse(text: str, source: str = "world file") -> tuple[dict, list]:
     return {k: parse_param_value(k, v) for k, v in overrides.items()}, raw["worlds"]
 
 
-def build(raw_worlds: list, params: Params) -> list[World]:
-    """The worlds of a parsed file, validated against `params` (its robot radius and default target radius)."""
-    return [_world(w, i, params) for i, w in enumerate(raw_worlds)]
+def build(raw_worlds: list, params: Params, seed: int = 0) -> list[World]:
+    """The worlds of a parsed file, validated against `params` (its robot radius and default target
+    radius); a world without a `noise_key` gets `noise.world_key(seed, id)`."""
+    from .noise import world_key
+
+    keys = world_key(seed, world_ids(raw_worlds))
+    return [_world(w, i, params, keys[i]) for i, w in enumerate(raw_worlds)]
 
 
-def loads(text: str, base: Params = Params(), source: str = "world file") -> tuple[Params, list[World]]:
-    """Parse and validate a world file's text; its `params` override `base`."""
+def loads(text: str, base: Params = Params(), source: str = "world file", seed: int = 0) -> tuple[Params, list[World]]:
+    """Parse and validate a world file's text; its `params` override `base`; `seed` as in `build`."""
     overrides, raw_worlds = parse(text, source)
     params = check_params(base.replace(**overrides))
-    world_ids(raw_worlds)
-    return params, build(raw_worlds, params)
+    return params, build(raw_worlds, params, seed)
 
 
 def read(path: str) -> str:
@@ -185,25 +224,37 @@ def ends_in_influence(world: World, params: Params) -> list[str]:
     return found
 
 
-def world_to_json(world: World, meta: dict | None = None, id: int | None = None) -> dict:
-    """One world (unbatched, numpy leaves) in the file format, valid obstacles only."""
-    obstacles = np.asarray(world.obstacles)[np.asarray(world.valid)]
+def world_to_json(world: World, meta: dict | None = None, id: int | None = None, with_key: bool = False) -> dict:
+    """One world (unbatched, numpy leaves) in the file format, valid obstacles only (with their velocities
+    and the bounds when they move), its noise key if `with_key`."""
+    valid = np.asarray(world.valid)
+    rows = np.asarray(world.obstacles)[valid]
+    if world.motion is not None:
+        rows = np.concatenate([rows, np.asarray(world.motion.velocity)[valid]], axis=1)
     out = {} if id is None else {"id": int(id)}
     out |= {
         "start": [float(v) for v in np.asarray(world.start)],
         "heading": float(world.heading),
         "target": [float(v) for v in np.asarray(world.target)],
         "target_radius": float(world.target_radius),
-        "obstacles": [[float(v) for v in row] for row in obstacles],
+        "obstacles": [[float(v) for v in row] for row in rows],
     }
+    if world.motion is not None and np.all(np.isfinite(world.motion.bounds)):
+        out["bounds"] = [float(v) for v in np.asarray(world.motion.bounds)]
+    if with_key and world.key is not None:
+        out["noise_key"] = [int(v) for v in np.asarray(world.key)]
     if meta:
         out["meta"] = meta
     return out
 
 
 def params_to_json(params: Params) -> dict:
-    """Params as a JSON object (flags as booleans)."""
-    return {n: (bool if n in FLAG_NAMES else float)(getattr(params, n)) for n in PARAM_NAMES}
+    """Params as a JSON object (flags as booleans, an unlimited sensing range as null)."""
+    def value(name):
+        v = (bool if name in FLAG_NAMES else float)(getattr(params, name))
+        return None if name in UNBOUNDED_PARAMS and v == math.inf else v
+
+    return {n: value(n) for n in PARAM_NAMES}
 
 
 def iter_dumps(params: Params, worlds: Iterable[dict]) -> Iterator[str]:

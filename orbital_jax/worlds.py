@@ -20,7 +20,10 @@ A `Family` holds a family's parameters, the difficulty axis of a survey: `obstac
 R_I,i + R_I,j − |c_i − c_j| ≤ max_overlap [m] (candidates are kept greedily, in draw order; inf: no bound,
 0: no overlap). Two obstacles leave the robot a gap of 2 (R_R + margin) − overlap between their surfaces,
 so with the default margin the gap stays wider than the robot while the overlap is at most 2 · margin
-= 1 m. The bound applies to the random obstacles (not to the U groups of `u-trap`). World i is drawn from
+= 1 m. The bound applies to the random obstacles (not to the U groups of `u-trap`). With `obstacle_speed`
+> 0 every obstacle moves at that speed in a random direction, its centre reflecting at the square's
+border (`motion`); the layout at t = 0 is the standing family's. Every world also carries its noise key
+(`noise.world_key`). World i is drawn from
 the same key at every point of a family sweep (common random numbers): the points differ only by what
 their parameters change.
 """
@@ -34,10 +37,12 @@ from functools import partial
 import jax
 import jax.numpy as jnp
 
-from .types import Params, World
+from .motion import random_velocities
+from .noise import NOISE_STREAM
+from .types import Motion, Params, World
 
 FAMILIES = ("paper", "sparse", "dense", "u-trap")
-FAMILY_PARAMS = ("obstacles", "r_min", "r_max", "max_overlap")
+FAMILY_PARAMS = ("obstacles", "r_min", "r_max", "max_overlap", "obstacle_speed")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -49,6 +54,7 @@ class Family:
     r_min: float = 0.3  # obstacle radius range [m]
     r_max: float = 0.8
     max_overlap: float = math.inf  # deepest overlap of two circles of influence [m]
+    obstacle_speed: float = 0.0  # each obstacle's speed, in a random direction, reflecting at the square's border [m/s]
 
     @property
     def slots(self) -> int:
@@ -79,8 +85,10 @@ def make_family(name: str = "paper", **changes) -> Family:
         raise ValueError(f"obstacle radii need 0 < r_min <= r_max, got r_min = {f.r_min}, r_max = {f.r_max}")
     if not f.max_overlap >= 0:
         raise ValueError(f"max_overlap must be >= 0 (inf for no bound), got {f.max_overlap}")
+    if not 0 <= f.obstacle_speed < math.inf:
+        raise ValueError(f"obstacle_speed must be finite and >= 0, got {f.obstacle_speed}")
     return dataclasses.replace(f, obstacles=int(f.obstacles), r_min=float(f.r_min), r_max=float(f.r_max),
-                               max_overlap=float(f.max_overlap))
+                               max_overlap=float(f.max_overlap), obstacle_speed=float(f.obstacle_speed))
 LOW, HIGH = 10.0, 26.0  # the square of fig. 11 [m]
 START = (LOW + 1.0, LOW + 1.0)
 TARGET = (HIGH - 1.0, HIGH - 1.0)
@@ -158,8 +166,13 @@ def _one_world(key, f: Family, params: Params) -> World:
         obstacles, valid = _random_obstacles(key, f.slots, f.r_min, f.r_max, params, f.max_overlap)
     start, target = jnp.array(START), jnp.array(TARGET)
     heading = jnp.arctan2(target[1] - start[1], target[0] - start[0])
+    moving = None
+    if f.obstacle_speed > 0:
+        moving = Motion(random_velocities(key, valid, f.obstacle_speed, start.dtype),
+                        jnp.array([LOW, LOW, HIGH, HIGH], start.dtype))
     return World(start, heading, target, jnp.asarray(params.target_radius, start.dtype),
-                 jnp.where(valid[:, None], obstacles, 0.0), valid)
+                 jnp.where(valid[:, None], obstacles, 0.0), valid,
+                 jax.random.key_data(jax.random.fold_in(key, NOISE_STREAM)), moving)
 
 
 def generate(seed: int, indices, family: str | Family = "paper", num_obstacles: int = 25,

@@ -30,11 +30,13 @@ Array = Any
 
 class Sense(NamedTuple):
     """What the simulator perceives for every planner this period: the position p = (x, y), the heading
-    vector h = (cos θ, sin θ) and D_RO (the distance from p to every obstacle centre, (N, ...))."""
+    vector h = (cos θ, sin θ), D_RO (the distance from p to every obstacle centre, (N, ...)) and the
+    heading θ itself; under noise (`noise`), the robot's estimates and the perceived obstacles'."""
 
     p: Array
     heading: Array
     d_ro: Array
+    theta: Array
 
 
 class Decision(NamedTuple):

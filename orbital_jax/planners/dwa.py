@@ -76,7 +76,7 @@ class DynamicWindow:
         w = w_lo + j * params.dwa_w_resolution
         exists = (i < v_count) & (j < w_count)
 
-        cost = _cost(v, w, sense.p, state.pose[2], world, params, self.steps)
+        cost = _cost(v, w, sense.p, sense.theta, world, params, self.steps)
         # The cheapest existing candidate, ties to the last (PythonRobotics' `min_cost >= final_cost`, so
         # the last one too when every cost is infinite).
         best_cost = jnp.min(jnp.where(exists, cost, jnp.inf), axis=0)
