@@ -236,6 +236,12 @@ def _configure(args) -> Plan:
             batch = worlds.generate(args.seed, indices, families[g], params=configs[groups[g][0]].params)
             return _pad_slots(batch, slots)
 
+    moving = (any(b.motion is not None for b in batches) if args.worlds_file
+              else any(f.obstacle_speed > 0 for f in families))
+    if moving and args.oracle:  # the oracle's shortest path is through standing obstacles
+        print("orbital-survey: note: obstacles move: the shortest-path oracle (passable, shortest_path, SPL) "
+              "assumes standing obstacles and is skipped", file=sys.stderr)
+        args.oracle = False
     return Plan(base, configs, groups, ids, world_chunk, horizon(configs), families)
 
 

@@ -22,13 +22,20 @@ from orbital_jax.types import FLAG_NAMES, PARAM_NAMES, Outcome, Params, Trajecto
 
 
 class Scene(NamedTuple):
-    """A World read into Python floats; `obstacles` holds (slot index, c_x, c_y, R_O) of valid slots only."""
+    """A World read into Python floats; `obstacles` holds (slot index, c_x, c_y, R_O) of valid slots only.
+    Moving obstacles (docs/robustness.md) have their (v_x, v_y) in `velocity` (by slot index) and the
+    rectangle their centres reflect at in `bounds`; `key` is the world's noise key, `slots` its slot
+    count (the shape of its noise draws)."""
 
     start: tuple[float, float]
     heading: float
     target: tuple[float, float]
     target_radius: float
     obstacles: tuple[tuple[int, float, float, float], ...]
+    velocity: dict | None = None
+    bounds: tuple[float, float, float, float] | None = None
+    key: tuple[int, int] | None = None
+    slots: int = 1
 
 
 class Perception(NamedTuple):
@@ -76,8 +83,9 @@ class State:
     obstacle: int = -1
     direction: int = 0
     rc: float = 0.0
-    v_prev: float = 0.0  # the previous period's command (the dynamic window's centre)
-    w_prev: float = 0.0
+    v_prev: float = 0.0  # the previous period's commanded v (the dynamic window's centre)
+    w_command: float = 0.0  # the previous period's commanded w (the dynamic window's centre)
+    w_prev: float = 0.0  # the previous period's applied w (the commanded one plus the actuator noise)
     reached: bool = False
     reach_step: int = -1
     collided: bool = False
@@ -98,8 +106,16 @@ def read_world(world: World) -> Scene:
     start = np.asarray(world.start, dtype=np.float64)
     target = np.asarray(world.target, dtype=np.float64)
     obstacles = tuple((i, float(r[0]), float(r[1]), float(r[2])) for i, r in enumerate(rows) if valid[i])
+    velocity = bounds = key = None
+    if world.motion is not None:
+        speeds = np.asarray(world.motion.velocity, dtype=np.float64).reshape(-1, 2)
+        velocity = {i: (float(speeds[i, 0]), float(speeds[i, 1])) for i, *_ in obstacles}
+        bounds = tuple(float(b) for b in np.asarray(world.motion.bounds, dtype=np.float64))
+    if world.key is not None:
+        key = tuple(int(k) for k in np.asarray(world.key))
     return Scene((float(start[0]), float(start[1])), float(world.heading),
-                 (float(target[0]), float(target[1])), float(world.target_radius), obstacles)
+                 (float(target[0]), float(target[1])), float(world.target_radius), obstacles, velocity, bounds,
+                 key, len(valid))
 
 
 def read_params(params: Params) -> Params:
@@ -350,9 +366,54 @@ def clearance(p, scene: Scene, params: Params) -> float:
                 for _, cx, cy, ro in scene.obstacles), default=math.inf)
 
 
+def _fold(x: float, lo: float, hi: float) -> float:
+    """x reflected into [lo, hi] (a triangle wave of period 2 (hi − lo)); x itself for infinite bounds."""
+    span = hi - lo
+    if not math.isfinite(span):
+        return x
+    u = (x - lo) % (2.0 * span)
+    return lo + span - abs(u - span)
+
+
+def obstacles_at(scene: Scene, t: int, params: Params) -> Scene:
+    """docs/robustness.md, moving obstacles: the scene after t periods, each moving centre at
+    c + v t dt, reflected at the bounds along each axis."""
+    if scene.velocity is None:
+        return scene
+    x_lo, y_lo, x_hi, y_hi = scene.bounds
+    time = t * params.dt
+    moved = []
+    for i, cx, cy, ro in scene.obstacles:
+        vx, vy = scene.velocity[i]
+        if vx != 0.0 or vy != 0.0:
+            cx, cy = _fold(cx + vx * time, x_lo, x_hi), _fold(cy + vy * time, y_lo, y_hi)
+        moved.append((i, cx, cy, ro))
+    return scene._replace(obstacles=tuple(moved))
+
+
+def perceived(state: State, truth: Scene, params: Params, drawn) -> tuple[State, Scene]:
+    """docs/robustness.md, noise: the state with the robot's pose estimate and the scene as perceived
+    this period, from the period's standard normal draws `drawn` (`noise.Draws`, numpy; None: no noise).
+    Obstacles whose true surface is farther than the sensing range from the true position are left out."""
+    x, y, theta = state.pose
+    seen = []
+    for i, cx, cy, ro in truth.obstacles:
+        if math.hypot(cx - x, cy - y) - ro > params.sensing_range:
+            continue
+        if drawn is not None:
+            cx = cx + params.obstacle_noise * float(drawn.centre[i, 0])
+            cy = cy + params.obstacle_noise * float(drawn.centre[i, 1])
+            ro = max(ro + params.radius_noise * float(drawn.radius[i]), 0.0)
+        seen.append((i, cx, cy, ro))
+    if drawn is not None:
+        x, y = x + params.pose_noise * float(drawn.pose[0]), y + params.pose_noise * float(drawn.pose[1])
+        theta = theta + params.heading_noise * float(drawn.pose[2])
+    return dataclasses.replace(state, pose=(x, y, theta)), truth._replace(obstacles=tuple(seen))
+
+
 def initial_state(scene: Scene, params: Params) -> State:
     """method.md "Initial state": the start pose, metrics measured there."""
-    c = clearance(scene.start, scene, params)
+    c = clearance(scene.start, obstacles_at(scene, 0, params), params)
     reached = math.dist(scene.start, scene.target) <= scene.target_radius
     return State(pose=(scene.start[0], scene.start[1], scene.heading), min_clearance=c,
                  collided=c < 0.0, collision_step=0 if c < 0.0 else -1, penetration=max(0.0, -c),
@@ -416,26 +477,35 @@ def orbital_decision(state: State, scene: Scene, params: Params, geom: Geometry)
 
 
 def period(state: State, scene: Scene, params: Params, geom: Geometry | None = None,
-           planner: str = "orbital") -> tuple[State, Record]:
+           planner: str = "orbital", drawn=None) -> tuple[State, Record]:
     """One control period (method.md steps 1-12) with `planner` (a family of `orbital_jax.planners`):
-    the new state and what the period decided. `geom` (the world's `geometry`) is computed when not given."""
+    the new state and what the period decided. `geom` (the world's `geometry`) is computed when not given,
+    and every period from the perceived scene when the world is uncertain or moves.
+    The planner decides on what it perceives (`perceived`, from this period's draws `drawn`) of the
+    obstacles where they are now (`obstacles_at`); its command is applied with the actuator noise, and the
+    metrics are the truth's (docs/robustness.md)."""
     x, y, theta = state.pose
     p, target = (x, y), scene.target
     _, _, v1 = attraction_law(p, theta, target, params)  # V1 is recorded in every period
     if finished(state, params):
         return state, Record(False, -1, 0, 0.0, v1, 0.0, 0.0, 0.0)
+    estimate, seen = perceived(state, obstacles_at(scene, state.t, params), params, drawn)
+    if drawn is not None or scene.velocity is not None or math.isfinite(params.sensing_range):
+        geom = None  # the map changes: the groups and margins are those of the scene as perceived now
     if planner == "orbital":
-        decision = orbital_decision(state, scene, params, geometry(scene, params) if geom is None else geom)
+        decision = orbital_decision(estimate, seen, params, geometry(seen, params) if geom is None else geom)
     else:
         from orbital_jax import reference_planners
 
-        decision = reference_planners.DECISIONS[planner](state, scene, params)
+        decision = reference_planners.DECISIONS[planner](estimate, seen, params)
     v, w, avoid, k, direction, rc, v2 = decision
+    if drawn is not None:  # the actuator noise, after saturation
+        v, w = v + params.v_noise * float(drawn.actuator[0]), w + params.w_noise * float(drawn.actuator[1])
     # Step 10: unicycle, explicit Euler.
     new_p = (x + v * math.cos(theta) * params.dt, y + v * math.sin(theta) * params.dt)
     t_new = state.t + 1
-    # Step 12: metrics at the new pose.
-    c = clearance(new_p, scene, params)
+    # Step 12: metrics at the new pose, against the obstacles where they then stand.
+    c = clearance(new_p, obstacles_at(scene, t_new, params), params)
     colliding = c < 0.0
     reached = math.dist(new_p, target) <= scene.target_radius
     first_collision = colliding and not state.collided
@@ -446,7 +516,8 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
         obstacle=k,
         direction=direction,
         rc=rc,
-        v_prev=v,
+        v_prev=decision.v,
+        w_command=decision.w,
         w_prev=w,
         reached=reached,
         reach_step=t_new if reached and not state.reached else state.reach_step,
@@ -463,10 +534,31 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
     return new_state, Record(avoid, k, direction, rc, v1, v2, v, w)
 
 
+def draws(scene: Scene, t: int):
+    """The noise draws of period t of the scene's world (`noise.draws`, every group, in JAX's current
+    precision, as numpy arrays): the very numbers the compiled simulator draws."""
+    import jax
+    import jax.numpy as jnp
+
+    from orbital_jax import noise
+
+    drawn = noise.draws(np.asarray(scene.key, np.uint32), t, scene.slots, jnp.result_type(float))
+    return jax.tree.map(np.asarray, drawn)
+
+
+def noisy(params: Params) -> bool:
+    """Whether `params` switch a noise on that draws random numbers (docs/robustness.md)."""
+    return any(getattr(params, name) != 0.0 for name in ("obstacle_noise", "radius_noise", "pose_noise",
+                                                          "heading_noise", "v_noise", "w_noise"))
+
+
 def step(state: State, world: World | Scene, params: Params, planner: str = "orbital") -> State:
-    """One control period; a finished world's state is returned unchanged."""
+    """One control period (with the noise draws of period `state.t` when `params` are noisy); a finished
+    world's state is returned unchanged."""
     scene = world if isinstance(world, Scene) else read_world(world)
-    return period(state, scene, read_params(params), planner=planner)[0]
+    params = read_params(params)
+    drawn = draws(scene, state.t) if noisy(params) else None
+    return period(state, scene, params, planner=planner, drawn=drawn)[0]
 
 
 def outcome(state: State, scene: Scene, params: Params) -> Outcome:
@@ -505,7 +597,8 @@ def rollout(world: World, params: Params = Params(), num_steps: int | None = Non
     for _ in range(n):
         poses.append(state.pose)
         alive.append(not finished(state, params))
-        state, row = period(state, scene, params, geom, planner)
+        drawn = draws(scene, state.t) if noisy(params) and not finished(state, params) else None
+        state, row = period(state, scene, params, geom, planner, drawn)
         records.append(row)
     result = outcome(state, scene, params)
     if not record:

@@ -100,7 +100,7 @@ def dwa_cost(v: float, w: float, state: State, scene: Scene, params: Params) -> 
 def dwa_decision(state: State, scene: Scene, params: Params) -> Decision:
     """PythonRobotics' `calc_control_and_trajectory`: every (v, w) of the window on the resolutions' grid,
     the last cheapest kept (`min_cost >= cost`), then the stuck escape."""
-    v_now, w_now = state.v_prev, state.w_prev
+    v_now, w_now = state.v_prev, state.w_command
     v_lo = max(params.dwa_v_min, v_now - params.dwa_accel * params.dt)
     v_hi = min(params.v_max, v_now + params.dwa_accel * params.dt)
     w_lo = max(-params.w_max, w_now - params.dwa_yaw_accel * params.dt)

@@ -86,8 +86,10 @@ def _period(state: State, world: World, params: Params, planner, noise):
     seen, p_seen, theta_seen, d_ro_seen, drawn = noise_model.perceive(noise, truth, p, theta, d_ro, state.t, params)
     heading_seen = (jax.lax.optimization_barrier(control.heading_vector(theta_seen)) if theta_seen is not theta
                     else heading)
-    decision, memory = planner.act(state.memory, Sense(p_seen, heading_seen, d_ro_seen, theta_seen), state, seen,
-                                   params)
+    memory = state.memory
+    if noise != noise_model.Noise() or world.motion is not None:  # the map changes: what derives from it too
+        memory = planner.remap(memory, seen, params)
+    decision, memory = planner.act(memory, Sense(p_seen, heading_seen, d_ro_seen, theta_seen), state, seen, params)
     v, w = noise_model.actuate(noise, decision.v, decision.w, drawn, params)
     avoid = decision.avoid
     _, _, v1 = control.attraction_law(p, heading, world.target, params)

@@ -50,7 +50,8 @@ def _state_at(traj, i, t):
     traj = jax.tree.map(lambda a: a[i], traj)
     return reference.State(pose=tuple(float(v) for v in traj.pose[t]), t=t,
                            avoiding=bool(traj.avoid[t - 1]) if t else False,
-                           v_prev=float(traj.v[t - 1]) if t else 0.0, w_prev=float(traj.w[t - 1]) if t else 0.0)
+                           v_prev=float(traj.v[t - 1]) if t else 0.0, w_command=float(traj.w[t - 1]) if t else 0.0,
+                           w_prev=float(traj.w[t - 1]) if t else 0.0)
 
 
 @pytest.fixture(scope="module")

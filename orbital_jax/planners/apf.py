@@ -54,6 +54,9 @@ class PotentialField:
     def init(self, world: World, params: Params):
         return ()
 
+    def remap(self, memory, world: World, params: Params):
+        return memory  # nothing derived from the map
+
     def act(self, memory, sense: Sense, state: State, world: World, params: Params):
         """v = |F|, w = θ̇_d + K_p θ_e toward F's direction, saturated (keeping their ratio)."""
         heading = sense.heading

@@ -4,7 +4,7 @@
 Each period (docs/method.md, "Other planners"):
 1. the window: the (v, w) reachable in one period under the acceleration limits, within the speed
    limits: [max(dwa_v_min, v − a dt), min(v_max, v + a dt)] × [max(−w_max, w − α dt), min(w_max, w + α dt)],
-   (v, w) the previous command;
+   (v, w) the previous command (the planner's own: under actuator noise, not what the robot applied);
 2. the candidates: a grid over it, `numpy.arange` style (from the low end, spaced by the resolutions,
    the high end excluded);
 3. each candidate rolled forward at constant (v, w) over the horizon with the simulator's unicycle
@@ -59,10 +59,14 @@ class DynamicWindow:
     steps: int
 
     def init(self, world: World, params: Params):
-        return jnp.zeros(jnp.shape(world.heading), jnp.result_type(world.start))  # v of the last command
+        zero = jnp.zeros(jnp.shape(world.heading), jnp.result_type(world.start))
+        return zero, zero  # (v, w) of the last command: the window's centre
+
+    def remap(self, memory, world: World, params: Params):
+        return memory  # nothing derived from the map
 
     def act(self, memory, sense: Sense, state: State, world: World, params: Params):
-        v_now, w_now = memory, state.w_prev
+        v_now, w_now = memory
         v_lo, v_count = _axis(v_now, params.dwa_accel * params.dt, params.dwa_v_min, params.v_max,
                                     params.dwa_v_resolution)
         w_lo, w_count = _axis(w_now, params.dwa_yaw_accel * params.dt, -params.w_max, params.w_max,
@@ -94,7 +98,7 @@ class DynamicWindow:
         decision = Decision(v=v_best, w=w_best, avoid=avoid,
                             obstacle=jnp.where(avoid, nearest(near, sense.d_ro - world.obstacles[:, 2]), -1),
                             direction=zero, rc=zero, v2=zero)
-        return decision, v_best
+        return decision, (v_best, w_best)
 
 
 def _axis(now, reach, low, high, resolution):

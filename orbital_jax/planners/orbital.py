@@ -43,6 +43,10 @@ class Orbital:
         return Memory(obstacle=jnp.zeros(jnp.shape(zero), jnp.int32) - 1, direction=zero, rc=zero,
                       geometry=(plus.geometry if self.extended else plus.no_geometry)(world, params))
 
+    def remap(self, memory: Memory, world: World, params: Params) -> Memory:
+        """The groups and tangent-orbit margins of the world as perceived now (extended only)."""
+        return dataclasses.replace(memory, geometry=plus.geometry(world, params)) if self.extended else memory
+
     def act(self, memory: Memory, sense: Sense, state: State, world: World, params: Params):
         """docs/method.md steps 2–9: the obstacle to avoid, its limit cycle and the command."""
         extended, geometry, p, heading = self.extended, memory.geometry, sense.p, sense.heading
