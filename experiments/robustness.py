@@ -33,6 +33,9 @@ LEVELS: dict[str, tuple[str, str]] = {
     "w_noise": ("0,0.1,0.2,0.5,1", "σ of the noise on the applied w [rad/s]"),
     "obstacle_speed": ("0,0.05,0.1,0.2,0.4", "speed of every obstacle [m/s]"),
 }
+# The ablation: orbital-plus with each of its mechanisms off in turn, at one level of each uncertainty
+# that breaks it (docs/robustness.md), to say which mechanism makes it fragile.
+ABLATION_LEVELS = {"obstacle_speed": 0.1, "v_noise": 0.1, "obstacle_noise": 0.2}
 FAMILY_SWEPT = {"obstacle_speed"}  # a family parameter: --family-sweep, each level its own worlds' motion
 COLOURS = {"orbital": "tab:blue", "reactive": "tab:orange", "orbital-plus": "tab:green",
            "reactive-plus": "tab:olive", "apf": "tab:red", "dwa": "tab:purple"}
@@ -49,6 +52,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="folder of the surveys' outputs and tables.md (default out/robustness)")
     p.add_argument("--figures", default="figures",
                    help="folder of the plots (default figures; the committed ones are docs/figures)")
+    p.add_argument("--no-ablation", action="store_true",
+                   help="skip the ablation of orbital-plus's mechanisms under uncertainty")
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
     p.add_argument("--plots-only", action="store_true",
                    help="redraw the plots and tables from the surveys already in --out, running none")
@@ -114,6 +119,30 @@ def table_text(table: dict, key: str) -> str:
     return "\n".join(lines)
 
 
+def ablation(args) -> str:
+    """orbital-plus and each single-mechanism ablation of it (`orbital-plus-no-…`), beside orbital, at
+    each of `ABLATION_LEVELS` and without uncertainty: which mechanism costs the collisions."""
+    from orbital_jax.types import PLUS_MECHANISMS
+
+    modes = ["orbital", "orbital-plus"] + [f"orbital-plus-no-{m.replace('_', '-')}" for m in PLUS_MECHANISMS]
+    rows = {}
+    for key, level in {"none": 0.0, **ABLATION_LEVELS}.items():
+        if key == "none":
+            flags = []
+        else:
+            flags = ["--family-param" if key in FAMILY_SWEPT else "--param", f"{key}={level:g}"]
+        summary = survey(args, f"ablation-{key}", ["--family", args.family, "--modes", ",".join(modes), *flags,
+                                                   "--no-oracle"])
+        by_mode = {c["mode"]: c for c in summary["configs"].values()}
+        rows[key if key == "none" else f"{key}={level:g}"] = by_mode
+    lines = ["| uncertainty | " + " | ".join(modes) + " |", "|" + " --- |" * (len(modes) + 1)]
+    for label, by_mode in rows.items():
+        lines.append(f"| {label} | " + " | ".join(f"{_pct(by_mode[m]['success_rate'])} / "
+                                                   f"{_pct(by_mode[m]['collision_rate'])}" for m in modes) + " |")
+    return (f"## Which mechanism of orbital-plus breaks\n\nsuccess / collision, {args.worlds} `{args.family}` "
+            "worlds per cell; `orbital-plus-no-X` is orbital-plus with the mechanism X off\n\n" + "\n".join(lines))
+
+
 def _check(args) -> None:
     from orbital_jax.survey import MODES as ALL_MODES
     from orbital_jax.worlds import FAMILIES
@@ -148,6 +177,8 @@ def _studies(args) -> str:
         plot(table, key, os.path.join(args.figures, f"robustness_{key}.png"))
         sections.append(f"## {key}: {LEVELS[key][1]}\n\nsuccess / collision [95 % Wilson interval], "
                         f"{args.worlds} `{args.family}` worlds per cell\n\n" + table_text(table, key))
+    if not args.no_ablation:
+        sections.append(ablation(args))
     text = "\n\n".join(sections) + "\n"
     write_atomic(os.path.join(args.out, "tables.md"), text)
     return text

@@ -1,8 +1,8 @@
 """Animated runs: one recorded rollout per panel (side by side for several modes), as a GIF.
 
-Each frame shows, per panel, the world (obstacles, circles of influence, target), the trajectory so far,
-the robot's disc (R_R) and heading, and while it avoids: the obstacle it acts on and its limit cycle
-(radius R_c); the title carries the time. Written by matplotlib's Pillow writer (Pillow is a matplotlib
+Each frame shows, per panel, the world (obstacles, where they stand then when they move, circles of
+influence, target), the trajectory so far, the robot's disc (R_R) and heading, and while it avoids: the
+obstacle it acts on and its limit cycle (radius R_c); the title carries the time. Written by matplotlib's Pillow writer (Pillow is a matplotlib
 dependency) into a temporary file renamed into place, so a failed run leaves no half-written GIF.
 """
 
@@ -18,7 +18,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from .plotting import AVOIDANCE_COLOUR, Run, _finish_axes, plot_world, world_limits
+from .plotting import AVOIDANCE_COLOUR, Run, _finish_axes, _influence_radius, plot_world, world_limits
 
 MAX_FRAMES = 200  # a longer run is drawn every k-th period
 
@@ -39,12 +39,19 @@ def animate(runs: Sequence[Run], titles: Sequence[str], path: str, fps: float = 
     axes = np.atleast_1d(fig.subplots(1, len(runs)))
     panels = []
     for ax, run, title in zip(axes, runs, titles):
-        plot_world(ax, run.world, run.params, robot=False, influence=True)
+        moving = run.trajectory.obstacles is not None
+        plot_world(ax, run.world, run.params, robot=False, influence=True, obstacles=not moving)
         pose = np.asarray(run.trajectory.pose)
+        valid = np.asarray(run.world.valid, bool)
+        # moving obstacles: a disc and a circle of influence per obstacle, moved every frame
+        discs = [(ax.add_patch(Circle(row[:2], row[2], facecolor="0.45", edgecolor="0.15", lw=0.8, zorder=2)),
+                  ax.add_patch(Circle(row[:2], ri, fill=False, edgecolor="0.35", ls=(0, (4, 3)), lw=0.8, zorder=1)))
+                 for row, ri in zip(np.asarray(run.world.obstacles)[valid],
+                                    np.asarray(_influence_radius(run.world, run.params))[valid])] if moving else []
         _finish_axes(ax, *world_limits(run.world, run.params, [run.path()], pad=0.4))
         radius = float(run.params.robot_radius)
         panels.append(dict(
-            run=run, pose=pose, title=title, ax=ax,
+            run=run, pose=pose, title=title, ax=ax, discs=discs, valid=valid,
             path=ax.plot([], [], color="tab:blue", lw=1.5, zorder=5)[0],
             robot=ax.add_patch(Circle(pose[0, :2], radius, fill=False, edgecolor="k", lw=1.2, zorder=6)),
             heading=ax.plot([], [], color="k", lw=1.5, zorder=6)[0],
@@ -63,11 +70,15 @@ def animate(runs: Sequence[Run], titles: Sequence[str], path: str, fps: float = 
             panel["robot"].center = (x, y)
             reach = float(run.params.robot_radius)
             panel["heading"].set_data([x, x + reach * math.cos(theta)], [y, y + reach * math.sin(theta)])
+            rows = np.asarray(run.world.obstacles if run.trajectory.obstacles is None else run.trajectory.obstacles[k])
+            for (disc, circle), row in zip(panel["discs"], rows[panel["valid"]]):
+                disc.center = circle.center = row[:2]
+                artists += [disc, circle]
             obstacle = int(run.trajectory.obstacle[k]) if k < run.steps else -1
             for patch in (panel["active"], panel["cycle"]):
                 patch.set_visible(obstacle >= 0)
             if obstacle >= 0:
-                cx, cy, ro = np.asarray(run.world.obstacles)[obstacle]
+                cx, cy, ro = rows[obstacle]
                 panel["active"].center = panel["cycle"].center = (cx, cy)
                 panel["active"].set_radius(ro)
                 panel["cycle"].set_radius(float(run.trajectory.rc[k]))

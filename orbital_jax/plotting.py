@@ -31,7 +31,7 @@ from matplotlib.patches import Circle, FancyArrowPatch, Patch
 from . import control, orbital, plus
 from .perception import influence_radius
 from .report import NUMBER_COLUMNS, ORACLE_COLUMNS, OUTCOME_COLUMNS
-from .simulate import planner_for, rollout
+from .simulate import noise_for, planner_for, rollout
 from .types import Outcome, Params, Trajectory, World, make_world, num_steps_for, stack_worlds
 
 BATCH = 16  # runs per compiled batch (shorter lists are padded by repeating the last run)
@@ -75,10 +75,10 @@ class Run:
         return np.arange(len(self.path())) * self.dt
 
 
-@partial(jax.jit, static_argnames=("num_steps", "planner"))
-def _batched_rollout(worlds: World, params: Params, num_steps: int, planner):
+@partial(jax.jit, static_argnames=("num_steps", "planner", "noise"))
+def _batched_rollout(worlds: World, params: Params, num_steps: int, planner, noise):
     TRACE_COUNT["batch"] += 1
-    return jax.vmap(lambda w, p: rollout(w, p, num_steps, record=True, planner=planner))(worlds, params)
+    return jax.vmap(lambda w, p: rollout(w, p, num_steps, record=True, planner=planner, noise=noise))(worlds, params)
 
 
 def _stack_params(params: Sequence[Params]) -> Params:
@@ -88,7 +88,8 @@ def _stack_params(params: Sequence[Params]) -> Params:
 def simulate(runs: Sequence[tuple], num_steps: int | None = None) -> list[Run]:
     """Roll out every (world, params) or (world, params, planner family) run with `rollout(record=True)`,
     `BATCH` at a time through a jitted `vmap`, one program per planner (`survey.planner_groups`: the
-    paper's orbital runs, the orbital-plus ones, each other planner; worlds padded to `NUM_SLOTS` slots,
+    paper's orbital runs, the orbital-plus ones, each other planner, each with the perturbations its runs
+    switch on, `simulate.noise_for`; worlds padded to `NUM_SLOTS` slots,
     the batch padded by repeating its last run), so that a run is the survey's whatever it is drawn beside.
     `num_steps` defaults to the longest `num_steps_for(params)`; each run stops at its own t_max anyway."""
     if not runs:
@@ -99,14 +100,15 @@ def simulate(runs: Sequence[tuple], num_steps: int | None = None) -> list[Run]:
     results: list = [None] * len(runs)
     groups: dict = {}
     for i, run in enumerate(runs):
-        groups.setdefault(planner_for(run[1], run[2] if len(run) > 2 else None), []).append(i)
-    for planner, order in groups.items():
+        planner = planner_for(run[1], run[2] if len(run) > 2 else None)
+        groups.setdefault((planner, noise_for(run[1])), []).append(i)
+    for (planner, noise), order in groups.items():
         for first in range(0, len(order), BATCH):
             part = order[first:first + BATCH]
             padded = part + [part[-1]] * (BATCH - len(part))
             worlds = stack_worlds([runs[i][0] for i in padded], num_slots=slots)
             params = _stack_params([runs[i][1] for i in padded])
-            out, traj = jax.device_get(_batched_rollout(worlds, params, num_steps, planner))
+            out, traj = jax.device_get(_batched_rollout(worlds, params, num_steps, planner, noise))
             for row, i in enumerate(part):
                 pick = lambda tree, row=row: jax.tree.map(lambda a: np.asarray(a)[row], tree)  # noqa: E731
                 results[i] = Run(runs[i][0], runs[i][1], pick(out), pick(traj))
@@ -133,14 +135,15 @@ def _influence_radius(world: World, params: Params):
 
 
 def plot_world(ax, world: World, params: Params, robot: bool = True, influence: bool = True,
-               numbers: bool = False) -> None:
-    """Obstacles (filled), their circles of influence (dashed, R_I = R_R + R_O + margin, narrowed with
-    tangent orbits), the target
-    (a circle of radius R_T) and the robot at its start (its bounding circle R_R and its heading)."""
+               numbers: bool = False, obstacles: bool = True) -> None:
+    """Obstacles (filled; at t = 0 when they move, see `plot_obstacle_paths`), their circles of influence
+    (dashed, R_I = R_R + R_O + margin, narrowed with tangent orbits), the target (a circle of radius R_T)
+    and the robot at its start (its bounding circle R_R and its heading). `obstacles=False` leaves the
+    obstacles and their circles out (an animation of moving obstacles draws its own)."""
     valid = np.asarray(world.valid, bool)
-    obstacles = _np(world.obstacles)[valid]
+    rows = _np(world.obstacles)[valid] if obstacles else np.zeros((0, 3))
     r_infl = _np(_influence_radius(world, params))[valid]
-    for j, ((x, y, r), ri) in enumerate(zip(obstacles, r_infl)):
+    for j, ((x, y, r), ri) in enumerate(zip(rows, r_infl)):
         ax.add_patch(Circle((x, y), r, facecolor="0.45", edgecolor="0.15", lw=0.8, zorder=2))
         if influence:
             ax.add_patch(Circle((x, y), ri, fill=False, edgecolor="0.35", ls=(0, (4, 3)), lw=0.8, zorder=1))
@@ -155,6 +158,20 @@ def plot_world(ax, world: World, params: Params, robot: bool = True, influence: 
         tip = start + float(params.robot_radius) * np.array([math.cos(heading), math.sin(heading)])
         ax.plot(*np.stack([start, tip]).T, color="k", lw=1.0, zorder=4)
     ax.plot(*start, marker="o", color="k", ms=4, zorder=5)
+
+
+def plot_obstacle_paths(ax, run: "Run") -> None:
+    """For a run whose obstacles move (its trajectory records them): each obstacle's centre path (dotted)
+    and its disc where it stands at the run's end (outlined); nothing for standing obstacles."""
+    rows = run.trajectory.obstacles
+    if rows is None:
+        return
+    valid = np.asarray(run.world.valid, bool)
+    moved = _np(rows)[: run.steps + 1][:, valid]  # (periods, valid obstacles, 3)
+    for j in range(moved.shape[1]):
+        ax.plot(moved[:, j, 0], moved[:, j, 1], color="0.3", ls=":", lw=0.9, zorder=2)
+        x, y, r = moved[-1, j]
+        ax.add_patch(Circle((x, y), r, fill=False, edgecolor="0.15", lw=0.9, zorder=2))
 
 
 def world_limits(world: World, params: Params, paths: Sequence[np.ndarray] = (), pad: float = 0.6):
@@ -306,6 +323,7 @@ def trajectory_pair_figure(runs: Sequence[Run], titles: Sequence[str], suptitle:
                         height_ratios=None if zoom is None else (6.2 * aspect, 5.6))
     for ax, run, title in zip(grid[0], runs, titles):
         plot_world(ax, run.world, run.params)
+        plot_obstacle_paths(ax, run)
         if controller:
             plot_controller_path(ax, run)
             ax.set_title(f"{title}\n{describe(run)}, {_plural(int(run.outcome.switches), 'controller switch')}",
@@ -333,6 +351,10 @@ def trajectory_pair_figure(runs: Sequence[Run], titles: Sequence[str], suptitle:
                    Line2D([], [], color="0.35", ls=(0, (4, 3)), lw=0.8, label="circle of influence"),
                    Patch(facecolor="#8fd18f", edgecolor="#1a7a1a", label="target (radius $R_T$)"),
                    Line2D([], [], color="k", marker="o", ms=4, lw=1, label="robot at start ($R_R$)")]
+        if any(r.trajectory.obstacles is not None for r in runs):
+            handles[1] = Patch(facecolor="0.45", edgecolor="0.15", label="obstacle at t = 0")
+            handles += [Line2D([], [], color="0.3", ls=":", lw=0.9, label="obstacle centre's path"),
+                        Patch(fill=False, edgecolor="0.15", label="obstacle at the run's end")]
         grid[0][-1].legend(handles=handles, loc="best", fontsize=7, framealpha=0.85)
     fig.suptitle(suptitle, fontsize=12)
     return fig
@@ -783,6 +805,7 @@ def failures_figure(failures: tuple | None, limit: int = 6) -> Figure:
         o = run.outcome
         again = failure_type(bool(o.reached), bool(o.collided), int(o.switches)) or "success"
         plot_world(ax, run.world, run.params, influence=True)
+        plot_obstacle_paths(ax, run)
         plot_controller_path(ax, run, lw=1.6, legend=False)
         stall = stalled(run)
         if stall.any():

@@ -296,3 +296,29 @@ def test_a_second_identical_survey_loads_its_programs_from_the_cache(tmp_path):
     first = survey("first")
     assert first and survey("second") == first
     assert (tmp_path / "first" / "runs.csv").read_bytes() == (tmp_path / "second" / "runs.csv").read_bytes()
+
+
+def test_help_lists_the_uncertainty_parameters_with_units():
+    text = " ".join(cli.build_parser().format_help().split())
+    for piece in ("obstacle_noise [m]", "radius_noise [m]", "pose_noise [m]", "heading_noise [rad]",
+                  "sensing_range [m]", "v_noise [m/s]", "w_noise [rad/s]", "obstacle_speed [m/s]"):
+        assert piece in text
+
+
+def test_a_noisy_survey_of_moving_obstacles_replays_its_failures(tmp_path):
+    """failures.json of a noisy survey with moving obstacles carries each world's velocities, bounds and
+    noise key: run again from it, every failed world fails the same way, to the same numbers."""
+    flags = ["--modes", "orbital", "--no-progress", "--no-oracle"]
+    first = _survey(tmp_path / "first", "--param", "obstacle_noise=0.1", "--param", "v_noise=0.05",
+                    "--family-param", "obstacle_speed=0.1")
+    with open(tmp_path / "first" / "failures.json", encoding="utf-8") as handle:
+        failed = json.load(handle)["worlds"]
+    assert failed and all("noise_key" in w and "bounds" in w and len(w["obstacles"][0]) == 5 for w in failed)
+    assert cli.main(["--out", str(tmp_path / "again"), "--worlds-file", str(tmp_path / "first" / "failures.json"),
+                     *flags]) == 0
+    again = {r["world"]: r for r in report.read_csv(str(tmp_path / "again" / "runs.csv"))}
+    columns = ("reached", "collided", "time_to_target", "collision_time", "path_length", "min_clearance", "steps")
+    for row in first:
+        if row["world"] in again:
+            assert all(again[row["world"]][c] == row[c] for c in columns)
+    assert len(again) == len(failed)
