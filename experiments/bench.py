@@ -54,6 +54,14 @@ def _setup(modes):
     return jax, base, num_steps_for(base), survey.make_configs(base, modes), worlds
 
 
+def _mode_params(texts: list[str]) -> dict:
+    """The --mode-param assignments, checked as orbital-survey checks --param."""
+    from experiments.survey import _key_value, _param_value
+
+    pairs = (_key_value(text, "--mode-param") for text in texts)
+    return {key: _param_value(key, value, "--mode-param") for key, value in pairs}
+
+
 def _timed(run, repeat):
     """(result of the last call, best and all wall times of `repeat` calls of `run`). The best time is
     the one reported: on a shared machine the others measure the neighbours as well."""
@@ -209,13 +217,15 @@ def _counts(flag: str, text: str) -> list[int]:
     return counts
 
 
-def mode_table(make, num_worlds, modes, num_steps, devices, slots, min_slots, chunk, repeat) -> list[dict]:
-    """The JAX survey timed for each mode alone (`bench_jax` rows, with the mode)."""
+def mode_table(make, num_worlds, modes, num_steps, devices, slots, min_slots, chunk, repeat,
+               base=None) -> list[dict]:
+    """The JAX survey timed for each mode alone (`bench_jax` rows, with the mode), on the params `base`
+    (default the defaults; `--mode-param`)."""
     from orbital_jax import Params, survey
 
     rows = []
     for mode in modes:
-        row = bench_jax(make, num_worlds, survey.make_configs(Params(), [mode]), num_steps, devices, slots,
+        row = bench_jax(make, num_worlds, survey.make_configs(base or Params(), [mode]), num_steps, devices, slots,
                         min_slots, chunk, repeat)
         rows.append({"mode": mode, **row})
     return rows
@@ -266,6 +276,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "(default none)")
     p.add_argument("--mode-table", default="",
                    help="comma-separated modes: the JAX survey timed for each alone (default none)")
+    p.add_argument("--mode-param", action="append", default=[], metavar="KEY=VALUE",
+                   help="set a Params field for the --mode-table runs, e.g. obstacle_noise=0.1 for the noisy "
+                        "program's cost (docs/benchmarks.md; default none)")
     p.add_argument("--scaling-modes", default="orbital,reactive",
                    help="comma-separated configurations of the scaling table (default orbital,reactive)")
     p.add_argument("--processes", type=int, default=0,
@@ -313,7 +326,8 @@ def main(argv=None) -> int:
         from orbital_jax.planners.orbital import Orbital
         from orbital_jax.simulate import planner_for
 
-        survey.make_configs(base, table_modes) if table_modes else None
+        table_base = base.replace(**_mode_params(args.mode_param))
+        survey.make_configs(table_base, table_modes) if table_modes else None
         others = [c.mode for c in configs if planner_for(c.params, c.planner) != Orbital()]
         if others:
             raise UsageError(f"--modes {others[0]}: the NumPy baseline runs the paper's modes only; time "
@@ -355,7 +369,8 @@ def main(argv=None) -> int:
           f"halved down to {args.min_slots})")
     if table_modes:
         report["mode_table"] = mode_table(make, args.worlds, table_modes, num_steps, devices, args.slots,
-                                          args.min_slots, args.chunk, args.repeat)
+                                          args.min_slots, args.chunk, args.repeat, table_base)
+        report["mode_params"] = args.mode_param
         print(_table(report["mode_table"], ["mode", "worlds", "compile_s", "wall_s", "rate", "live_fraction"]))
     if sweep:
         report["slot_sweep"] = slot_sweep(make, args.worlds, configs, num_steps, sweep, args.chunk, args.repeat)
