@@ -278,7 +278,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="comma-separated modes: the JAX survey timed for each alone (default none)")
     p.add_argument("--mode-param", action="append", default=[], metavar="KEY=VALUE",
                    help="set a Params field for the --mode-table runs, e.g. obstacle_noise=0.1 for the noisy "
-                        "program's cost (docs/benchmarks.md; default none)")
+                        "program's cost (default none; docs/benchmarks.md)")
     p.add_argument("--scaling-modes", default="orbital,reactive",
                    help="comma-separated configurations of the scaling table (default orbital,reactive)")
     p.add_argument("--processes", type=int, default=0,
