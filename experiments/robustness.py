@@ -102,6 +102,18 @@ def plot(table: dict, key: str, path: str) -> str:
     return save_figure(fig, path)
 
 
+def clearance_line(summary: dict, key: str, modes: list[str]) -> str:
+    """The mean over worlds of each run's least clearance (surface to surface) [m], per mode, at the first
+    and the second level of `key`: how much room a planner leaves, against the noise it meets."""
+    levels = [float(v) for v in LEVELS[key][0].split(",")][:2]
+    cells = []
+    for mode in modes:
+        by_level = {float(c["sweep"][key]): c for c in summary["configs"].values() if c["mode"] == mode}
+        cells.append(f"{mode} " + " → ".join(f"{by_level[v]['min_clearance_mean']:.3f}" for v in levels))
+    shown = " → ".join("∞" if not math.isfinite(v) else f"{v:g}" for v in levels)
+    return f"Mean least clearance [m] at {key} = {shown}: " + ", ".join(cells) + "."
+
+
 def table_text(table: dict, key: str) -> str:
     """One Markdown row per level: each mode's success / collision with their 95 % Wilson intervals."""
     modes = list(table)
@@ -176,7 +188,8 @@ def _studies(args) -> str:
         table = curves(summary, key, modes)
         plot(table, key, os.path.join(args.figures, f"robustness_{key}.png"))
         sections.append(f"## {key}: {LEVELS[key][1]}\n\nsuccess / collision [95 % Wilson interval], "
-                        f"{args.worlds} `{args.family}` worlds per cell\n\n" + table_text(table, key))
+                        f"{args.worlds} `{args.family}` worlds per cell\n\n" + table_text(table, key)
+                        + "\n\n" + clearance_line(summary, key, modes))
     if not args.no_ablation:
         sections.append(ablation(args))
     text = "\n\n".join(sections) + "\n"
