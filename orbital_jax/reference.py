@@ -548,8 +548,9 @@ def draws(scene: Scene, t: int):
 
 def noisy(params: Params) -> bool:
     """Whether `params` switch a noise on that draws random numbers (docs/robustness.md)."""
-    return any(getattr(params, name) != 0.0 for name in ("obstacle_noise", "radius_noise", "pose_noise",
-                                                          "heading_noise", "v_noise", "w_noise"))
+    from orbital_jax.noise import GROUPS
+
+    return any(getattr(params, name) != 0.0 for group in ("perception", "pose", "actuator") for name in GROUPS[group])
 
 
 def step(state: State, world: World | Scene, params: Params, planner: str = "orbital") -> State:

@@ -84,8 +84,7 @@ def _period(state: State, world: World, params: Params, planner, noise):
     checked = fold_clearance(state.metrics, perception.clearance_from(d_ro, truth, params), state.t)
     halt = params.stop_on_collision & checked.collided
     seen, p_seen, theta_seen, d_ro_seen, drawn = noise_model.perceive(noise, truth, p, theta, d_ro, state.t, params)
-    heading_seen = (jax.lax.optimization_barrier(control.heading_vector(theta_seen)) if theta_seen is not theta
-                    else heading)
+    heading_seen = jax.lax.optimization_barrier(control.heading_vector(theta_seen)) if noise.pose else heading
     memory = state.memory
     if noise != noise_model.Noise() or world.motion is not None:  # the map changes: what derives from it too
         memory = planner.remap(memory, seen, params)

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 import orbital_jax as oj
+from orbital_jax.noise import Noise
 from orbital_jax.planners.orbital import Orbital
 from orbital_jax import control, orbital, perception, reference, selection
 from orbital_jax.control import CLOCKWISE, COUNTER_CLOCKWISE
@@ -514,9 +515,13 @@ def test_jaxpr_walker_sees_nested_cond():
 def test_step_is_branch_free_and_rollout_scans():
     w = world([0.0, 0.0], [10.0, 0.0], [[5.0, 0.5, 0.8], [7.0, -1.0, 0.5]])
     state = oj.init_state(w, P)
-    names = _primitives(jax.make_jaxpr(oj.step)(state, w, P).jaxpr)
+    names = _primitives(jax.make_jaxpr(lambda s, w, p: oj.step(s, w, p, noise=Noise()))(state, w, P).jaxpr)
     assert {"sqrt", "round", "select_n"} <= names  # the walker reached the laws (`trig.cos_sin` rounds)
     assert not {"cond", "switch", "while"} & names, names
+    # With every noise compiled in (traced params), orbital-plus derives its groups again every period:
+    # a label propagation that loops until no label changes (`plus.geometry`), still without a branch.
+    noisy = _primitives(jax.make_jaxpr(oj.step)(state, w, P).jaxpr)
+    assert {"random_bits", "while"} <= noisy and not {"cond", "switch"} & noisy, noisy
     roll = _primitives(jax.make_jaxpr(lambda w, p: oj.rollout(w, p, 5))(w, P).jaxpr)
     assert "scan" in roll and "round" in roll
     assert not {"cond", "switch"} & roll
