@@ -93,6 +93,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="--compare counts a time to target as changed when it moved by more than "
                         "max(SECONDS, 1 %% of the baseline's) (default 0.5)")
     p.add_argument("--plots", action="store_true", help="also write the survey plots into --out")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the interrupted run of this same command in --out: compute only the chunks "
+                        "it did not finish (each finished chunk is kept on disk as it completes); a different "
+                        "configuration is refused")
     p.add_argument("--no-oracle", dest="oracle", action="store_false",
                    help="skip the shortest collision-free path of each world (runs.csv's passable and "
                         "shortest_path, SPL and success on passable worlds)")
@@ -513,22 +517,75 @@ def world_share(num_worlds: int, count: int, rank: int) -> np.ndarray:
     return np.arange(min(rank * share, num_worlds), min((rank + 1) * share, num_worlds))
 
 
-def _run_groups(plan: Plan, indices: np.ndarray, args, dtype, progress: bool, load: dict) -> dict:
-    """Every configuration on the worlds `indices` (global), each world group on the worlds built for it;
-    the results in configuration order, (configs, worlds)."""
+def _run_groups(plan: Plan, indices: np.ndarray, args, dtype, progress: bool, load: dict, checkpoint) -> dict:
+    """Every configuration on the worlds `indices` (global), each world group on the worlds built for it,
+    chunk by chunk: a chunk finished by an interrupted run is read back from `checkpoint`, the others are
+    computed and saved there as they finish. The results in configuration order, (configs, worlds)."""
+    from tqdm.auto import tqdm
+
     from orbital_jax.survey import run
 
-    table = {}
+    table, resumed, chunks = {}, 0, 0
+    bar = tqdm(total=len(indices) * len(plan.groups), unit="world", disable=not progress, desc="survey")
     for g, members in enumerate(plan.groups):
-        part = run(lambda idx, g=g: plan.world_chunk(indices[idx], g), len(indices),
-                   [plan.configs[c] for c in members], plan.num_steps, chunk=args.chunk, dtype=dtype,
-                   progress=progress, slots=args.slots, min_slots=args.min_slots, devices=args.devices, stats=load)
-        if args.oracle:
-            part |= _oracle(plan, indices, g, args.chunk, progress, len(members))
-        for name, rows in part.items():
-            column = table.setdefault(name, np.zeros((len(plan.configs), len(indices)), rows.dtype))
-            column[members] = rows
+        for start in range(0, len(indices), args.chunk):
+            piece = indices[start:start + args.chunk]
+            stored = checkpoint.load(g, int(piece[0]), len(piece))
+            if stored is None:
+                stats = {}
+                part = run(lambda idx, g=g, piece=piece: plan.world_chunk(piece[idx], g), len(piece),
+                           [plan.configs[c] for c in members], plan.num_steps, chunk=args.chunk, dtype=dtype,
+                           progress=False, slots=args.slots, min_slots=args.min_slots, devices=args.devices,
+                           stats=stats)
+                if args.oracle:
+                    part |= _oracle(plan, piece, g, args.chunk, False, len(members))
+                checkpoint.save(g, int(piece[0]), len(piece), part, stats)
+            else:
+                part, stats = stored
+                resumed += 1
+            chunks += 1
+            for key, value in stats.items():
+                load[key] = load.get(key, 0) + value
+            for name, rows in part.items():
+                column = table.setdefault(name, np.zeros((len(plan.configs), len(indices)), rows.dtype))
+                column[members, start:start + len(piece)] = rows
+            bar.update(len(piece))
+    bar.close()
+    if resumed:
+        print(f"orbital-survey: resumed: {resumed} of {chunks} chunks read back from the interrupted run"
+              f"{f' (process {checkpoint.rank})' if checkpoint.rank else ''}", file=sys.stderr)
     return table
+
+
+def _check_resume(plan: Plan, args, cores) -> None:
+    """--resume: the interrupted run in --out must be this configuration's (as run by `cores` local
+    processes, when --processes starts them)."""
+    from orbital_jax.checkpoint import Checkpoint
+
+    run = fingerprint(plan, args, np.float64 if args.x64 else np.float32)
+    if cores:
+        run["processes"] = len(cores)
+    Checkpoint(args.out, run).check()
+
+
+def fingerprint(plan: Plan, args, dtype) -> dict:
+    """What makes a run's results what they are (`checkpoint`): a resume must match it."""
+    import hashlib
+
+    import jax
+
+    from orbital_jax.worldfile import params_to_json
+
+    text = None
+    if args.worlds_file:
+        with open(args.worlds_file, "rb") as handle:
+            text = hashlib.sha256(handle.read()).hexdigest()
+    return {"seed": args.seed, "worlds": plan.num_worlds, "worlds_file": text,
+            "families": [repr(f) for f in plan.families], "configs": [c.name for c in plan.configs],
+            "params": [params_to_json(c.params) for c in plan.configs], "horizon_steps": plan.num_steps,
+            "dtype": np.dtype(dtype).name, "chunk": args.chunk, "processes": jax.process_count(),
+            "oracle": args.oracle,
+            "world_ids": hashlib.sha256(np.asarray(plan.world_ids, np.int64).tobytes()).hexdigest()}
 
 
 def _oracle(plan: Plan, indices: np.ndarray, g: int, chunk: int, progress: bool, rows: int) -> dict:
@@ -550,24 +607,34 @@ def _oracle(plan: Plan, indices: np.ndarray, g: int, chunk: int, progress: bool,
 
 def _run_share(plan: Plan, args, dtype):
     """This process's share of the worlds (a contiguous block of global indices), gathered from every
-    process into the full (configs, worlds) table, and the slot statistics summed over processes."""
+    process into the full (configs, worlds) table, and the slot statistics summed over processes; and the
+    run's `checkpoint` (its finished chunks on disk)."""
     import jax
     from jax.experimental import multihost_utils
 
     from orbital_jax.survey import empty_results
 
+    from orbital_jax.checkpoint import Checkpoint
+
     count, rank = jax.process_count(), jax.process_index()
     mine = world_share(plan.num_worlds, count, rank)
     load = {}
+    checkpoint = Checkpoint(args.out, fingerprint(plan, args, dtype), rank)
+    if rank == 0:
+        checkpoint.start(args.resume)
+    if count > 1:  # process 0 has cleared or checked the partial results before the others read them
+        multihost_utils.sync_global_devices("orbital-survey checkpoint")
+    if rank != 0:
+        checkpoint.start(args.resume)
     if len(mine):
-        results = _run_groups(plan, mine, args, dtype, not args.no_progress and rank == 0, load)
+        results = _run_groups(plan, mine, args, dtype, not args.no_progress and rank == 0, load, checkpoint)
     else:  # fewer worlds than processes: this one gathers empty columns of the same types
         results = empty_results(plan.world_chunk(np.arange(1), 0), plan.configs, dtype)
         if args.oracle:
             results |= {"passable": np.zeros((len(plan.configs), 0), bool),
                         "shortest_path": np.zeros((len(plan.configs), 0), np.float64)}
     if count == 1:
-        return results, load
+        return results, load, checkpoint
     share = -(-plan.num_worlds // count)
     padded = {k: np.zeros((len(plan.configs), share), v.dtype) for k, v in results.items()}
     for k in padded:
@@ -575,7 +642,7 @@ def _run_share(plan: Plan, args, dtype):
     gathered = multihost_utils.process_allgather(padded)
     merged = {k: np.concatenate(list(v), axis=1)[:, :plan.num_worlds] for k, v in gathered.items()}
     totals = multihost_utils.process_allgather(np.array([load.get("live_steps", 0), load.get("slot_steps", 0)]))
-    return merged, {"live_steps": int(totals[:, 0].sum()), "slot_steps": int(totals[:, 1].sum())}
+    return merged, {"live_steps": int(totals[:, 0].sum()), "slot_steps": int(totals[:, 1].sum())}, checkpoint
 
 
 def _free_port() -> int:
@@ -704,7 +771,7 @@ def _survey(args, plan: Plan) -> int:
 
     dtype = np.float64 if args.x64 else np.float32
     started = time.perf_counter()
-    results, load = _run_share(plan, args, dtype)
+    results, load, checkpoint = _run_share(plan, args, dtype)
     wall = time.perf_counter() - started
     if jax.process_index() != 0:
         return 0  # process 0 writes the merged outputs
@@ -721,6 +788,7 @@ def _survey(args, plan: Plan) -> int:
 
         written += plotting.survey_plots(args.out)
     _remove_stale(args.out, written)
+    checkpoint.finish()  # the outputs are whole: the finished chunks are no longer needed
     print(report.summary_table(summary))
     print(_params_line(plan))
     print(f"{plan.num_worlds} worlds × {len(plan.configs)} configs in {wall:.1f} s; outputs in {args.out}/")
@@ -764,6 +832,8 @@ def main(argv=None) -> int:
                 raise UsageError(f"--tolerance {args.tolerance}: must be at least 0")
             check_out_dir(args.out, "--out")
             cores = _local_cores(args.processes) if args.processes > 1 else None
+            if args.resume:  # a resume of another configuration: refused before any work
+                _check_resume(plan, args, cores)
         except (WorldFileError, ValueError) as error:
             raise UsageError(str(error)) from None
     except UsageError as error:
@@ -779,8 +849,8 @@ def main(argv=None) -> int:
             _warn_about_ends(plan, args)
         return _survey(args, plan)
     except KeyboardInterrupt:  # the outputs are written whole or not at all (report.write_atomic)
-        print("orbital-survey: interrupted; the outputs in --out are those of the last finished run",
-              file=sys.stderr)
+        print("orbital-survey: interrupted; the outputs in --out are those of the last finished run; rerun "
+              "with --resume to continue from the chunks this one finished", file=sys.stderr)
         return 130
 
 

@@ -1,0 +1,62 @@
+"""orbital-survey --resume: a survey killed with SIGKILL at a chunk boundary (the `checkpoint.KILL_AFTER`
+hook, no timing) and resumed ends with the outputs of an uninterrupted run, byte for byte (summary.json
+but for its wall time), in one process and in two; a resume of another configuration is refused."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+from orbital_jax.checkpoint import FOLDER, KILL_AFTER
+
+ROOT = os.path.join(os.path.dirname(__file__), "..")
+FLAGS = ["--worlds", "40", "--chunk", "8", "--modes", "orbital,reactive", "--no-progress", "--no-oracle"]
+
+
+def _survey(out, *flags, kill_after=None):
+    env = {**os.environ} | ({KILL_AFTER: str(kill_after)} if kill_after else {})
+    return subprocess.run([sys.executable, "-m", "experiments.survey", *FLAGS, "--out", str(out), *flags],
+                          cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
+
+
+def _same_outputs(a, b):
+    for name in ("runs.csv", "failures.json"):
+        assert (a / name).read_bytes() == (b / name).read_bytes(), name
+    first, second = (json.loads((x / "summary.json").read_text()) for x in (a, b))
+    for summary in (first, second):
+        del summary["run"]["wall_time_s"]  # the one field two runs of the same command never share
+    assert first == second
+
+
+def test_a_killed_survey_resumes_to_the_uninterrupted_outputs(tmp_path):
+    assert _survey(tmp_path / "whole").returncode == 0
+    killed = _survey(tmp_path / "run", kill_after=2)
+    assert killed.returncode == -9  # SIGKILL after the second chunk was saved
+    assert len(list((tmp_path / "run" / FOLDER).glob("*.npz"))) == 2
+    assert not (tmp_path / "run" / "runs.csv").exists()
+    resumed = _survey(tmp_path / "run", "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "resumed: 2 of 5 chunks read back" in resumed.stderr  # only the missing three were computed
+    _same_outputs(tmp_path / "whole", tmp_path / "run")
+    assert not (tmp_path / "run" / FOLDER).exists()  # removed once the outputs are whole
+
+
+def test_a_killed_two_process_survey_resumes(tmp_path):
+    assert _survey(tmp_path / "whole", "--processes", "2").returncode == 0
+    killed = _survey(tmp_path / "run", "--processes", "2", kill_after=1)
+    assert killed.returncode != 0
+    assert not (tmp_path / "run" / "runs.csv").exists()
+    resumed = _survey(tmp_path / "run", "--processes", "2", "--resume")
+    assert resumed.returncode == 0, resumed.stderr
+    assert "resumed:" in resumed.stderr
+    _same_outputs(tmp_path / "whole", tmp_path / "run")
+
+
+def test_a_resume_of_another_configuration_is_one_line(tmp_path):
+    assert _survey(tmp_path / "run", kill_after=1).returncode == -9
+    other = _survey(tmp_path / "run", "--resume", "--seed", "1")
+    assert other.returncode == 2
+    lines = other.stderr.strip().splitlines()
+    assert len(lines) == 1 and "--resume" in lines[0] and "another seed (0, now 1)" in lines[0]
