@@ -131,8 +131,8 @@ def process_child(args) -> None:
     """One of `bench_processes`' processes (pinned to its core by `main`): compile on its share, say
     "ready", wait for the parent's go, then time its runs and print them as JSON."""
     jax, base, num_steps, configs, worlds = _setup(args.modes.split(","))
-    from experiments.survey import world_share
     from orbital_jax import survey
+    from orbital_jax.parallel import world_share
 
     mine = world_share(args.worlds, args.processes, args.process_child)
     batch = jax.tree.map(np.asarray, worlds.generate(0, mine, "paper", args.obstacles, base))
@@ -292,7 +292,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    from experiments.survey import pin_to_core, use_all_cpu_cores
+    from orbital_jax.parallel import pin_to_core, use_all_cpu_cores
 
     p = build_parser()
     try:
@@ -307,7 +307,7 @@ def main(argv=None) -> int:
             raise UsageError(f"--processes {args.processes}: must be in [0, {cores}] (the cores available)")
         if args.pin_core is not None:  # a process of bench_processes
             pin_to_core(args.pin_core)
-    except UsageError as error:
+    except (UsageError, ValueError) as error:
         print(f"orbital-bench: error: {error}", file=sys.stderr)
         return 2
     use_all_cpu_cores()

@@ -14,7 +14,6 @@ import json
 import math
 import os
 import platform
-import re
 import sys
 import time
 from typing import Callable
@@ -478,45 +477,6 @@ def _fig11_gain(plan: Plan, args, dtype):
     return float(1 - r["time_to_target"][0, 0] / r["time_to_target"][1, 0])
 
 
-def use_all_cpu_cores() -> None:
-    """On a CPU, one XLA device does not use every core: ask for one host device per core, unless the
-    user chose a count. Must run before JAX starts (it has no effect once JAX is initialised)."""
-    flags = os.environ.get("XLA_FLAGS", "")
-    if "xla_force_host_platform_device_count" not in flags:
-        count = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
-        os.environ["XLA_FLAGS"] = f"{flags} --xla_force_host_platform_device_count={count}".strip()
-
-
-def pin_to_core(core: int) -> None:
-    """Pin this process to one core with one XLA host device (a `--processes` child), whatever XLA_FLAGS
-    it inherited: a second host device on the same core slows the first by 1.8× (docs/benchmarks.md).
-    Must run before JAX starts."""
-    try:
-        os.sched_setaffinity(0, {core})
-    except (OSError, ValueError) as error:
-        raise UsageError(f"--pin-core {core}: {error}") from None
-    flags = re.sub(r"--xla_force_host_platform_device_count=\S*", "", os.environ.get("XLA_FLAGS", ""))
-    os.environ["XLA_FLAGS"] = f"{flags.strip()} --xla_force_host_platform_device_count=1".strip()
-
-
-def _start_distributed(args) -> None:
-    """Join a multi-process run (jax.distributed) when --coordinator is given."""
-    if args.coordinator is None:
-        return
-    if args.num_processes < 1 or not 0 <= args.process_id < args.num_processes:
-        raise UsageError(f"--process-id {args.process_id} must be in [0, --num-processes {args.num_processes})")
-    import jax
-
-    jax.config.update("jax_cpu_collectives_implementation", "gloo")  # CPU processes exchange over Gloo
-    jax.distributed.initialize(args.coordinator, args.num_processes, args.process_id)
-
-
-def world_share(num_worlds: int, count: int, rank: int) -> np.ndarray:
-    """Process `rank`'s contiguous block of the global world indices, of `count` processes."""
-    share = -(-num_worlds // count)
-    return np.arange(min(rank * share, num_worlds), min((rank + 1) * share, num_worlds))
-
-
 def _run_groups(plan: Plan, indices: np.ndarray, args, dtype, progress: bool, load: dict, checkpoint) -> dict:
     """Every configuration on the worlds `indices` (global), each world group on the worlds built for it,
     chunk by chunk: a chunk finished by an interrupted run is read back from `checkpoint`, the others are
@@ -615,6 +575,7 @@ def _run_share(plan: Plan, args, dtype):
     from orbital_jax.survey import empty_results
 
     from orbital_jax.checkpoint import Checkpoint
+    from orbital_jax.parallel import world_share
 
     count, rank = jax.process_count(), jax.process_index()
     mine = world_share(plan.num_worlds, count, rank)
@@ -645,14 +606,6 @@ def _run_share(plan: Plan, args, dtype):
     return merged, {"live_steps": int(totals[:, 0].sum()), "slot_steps": int(totals[:, 1].sum())}, checkpoint
 
 
-def _free_port() -> int:
-    import socket
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
 def _check_process_flags(args) -> None:
     """Flags that cannot go with --processes (checked before anything else)."""
     if args.processes < 1:
@@ -661,64 +614,6 @@ def _check_process_flags(args) -> None:
         raise UsageError("--processes starts its own processes: give it or --coordinator, not both")
     if args.processes > 1 and args.devices > 1:
         raise UsageError("--processes runs one device per process: leave --devices out")
-
-
-def _local_cores(count: int) -> list[int]:
-    """The cores the --processes children are pinned to, one each."""
-    cores = sorted(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else []
-    if not cores:
-        raise UsageError("--processes needs a Linux host (CPU affinity)")
-    if count > len(cores):
-        raise UsageError(f"--processes {count}: this machine has {len(cores)} core(s) for this process")
-    return cores[:count]
-
-
-def _exit_with_parent() -> None:
-    """A --processes child ends when its parent does, however the parent ended (a killed parent runs no
-    cleanup, and jax.distributed makes the child ignore SIGTERM)."""
-    import threading
-
-    parent = os.getppid()
-
-    def watch():
-        while os.getppid() == parent:
-            time.sleep(1.0)
-        os._exit(1)
-
-    threading.Thread(target=watch, daemon=True).start()
-
-
-def _run_local_processes(argv, cores) -> int:
-    """Rerun this command as one jax.distributed process per core, each pinned to its core and using one
-    device; process 0 writes the outputs. On a CPU this is faster than one host device per core in one
-    process, whose devices share XLA's thread pool across the cores (docs/benchmarks.md). The first
-    process to fail stops the others; so does a SIGTERM or SIGHUP to this one."""
-    import signal
-    import subprocess
-
-    def stop(signum, _frame):
-        raise SystemExit(128 + signum)
-
-    for signum in (signal.SIGTERM, signal.SIGHUP):
-        signal.signal(signum, stop)
-    address = f"127.0.0.1:{_free_port()}"
-    children = [subprocess.Popen([sys.executable, "-m", "experiments.survey", *argv, "--processes", "1",
-                                  "--devices", "1", "--pin-core", str(core), "--coordinator", address,
-                                  "--num-processes", str(len(cores)), "--process-id", str(rank)])
-                for rank, core in enumerate(cores)]
-    try:
-        while True:
-            codes = [c.poll() for c in children]
-            failed = [code for code in codes if code]
-            if failed or all(code == 0 for code in codes):
-                # a child killed by a signal has a negative code: report it as a shell does
-                return (failed[0] if failed[0] > 0 else 128 - failed[0]) if failed else 0
-            time.sleep(0.05)
-    finally:
-        for c in children:
-            if c.poll() is None:
-                c.kill()
-            c.wait()
 
 
 def _params_line(plan: Plan) -> str:
@@ -803,6 +698,8 @@ def _survey(args, plan: Plan) -> int:
 
 
 def main(argv=None) -> int:
+    from orbital_jax import parallel  # imports jax, which starts only once use_all_cpu_cores has run
+
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = build_parser().parse_args(argv)
@@ -810,11 +707,11 @@ def main(argv=None) -> int:
             import signal
 
             signal.signal(signal.SIGINT, signal.SIG_IGN)
-            pin_to_core(args.pin_core)
-            _exit_with_parent()
-        use_all_cpu_cores()
+            parallel.pin_to_core(args.pin_core)
+            parallel.exit_with_parent()
+        parallel.use_all_cpu_cores()
         _check_process_flags(args)
-        _start_distributed(args)
+        parallel.start_distributed(args.coordinator, args.num_processes, args.process_id)
         if args.x64:
             import jax
 
@@ -831,12 +728,12 @@ def main(argv=None) -> int:
             if not args.tolerance >= 0:  # NaN too
                 raise UsageError(f"--tolerance {args.tolerance}: must be at least 0")
             check_out_dir(args.out, "--out")
-            cores = _local_cores(args.processes) if args.processes > 1 else None
+            cores = parallel.local_cores(args.processes) if args.processes > 1 else None
             if args.resume:  # a resume of another configuration: refused before any work
                 _check_resume(plan, args, cores)
         except (WorldFileError, ValueError) as error:
             raise UsageError(str(error)) from None
-    except UsageError as error:
+    except (UsageError, ValueError) as error:
         print(f"orbital-survey: error: {error}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
@@ -844,7 +741,7 @@ def main(argv=None) -> int:
         return 130
     try:
         if cores:  # every input checked here once: the children will not fail on it
-            return _run_local_processes(argv, cores)
+            return parallel.run_local_processes("experiments.survey", argv, cores)
         if args.pin_core is None and args.process_id == 0:
             _warn_about_ends(plan, args)
         return _survey(args, plan)

@@ -7,11 +7,12 @@ from __future__ import annotations
 
 import json
 import os
-import socket
 import subprocess
 import sys
 
 import pytest
+
+from orbital_jax.parallel import free_port
 
 RUN = ["--worlds", "24", "--param", "t_max=80", "--no-progress", "--chunk", "16"]
 
@@ -28,12 +29,6 @@ def _finish(proc, timeout=240):
     return out
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("localhost", 0))
-        return s.getsockname()[1]
-
-
 def test_sharded_over_four_host_devices_matches_one_device(tmp_path):
     _finish(_survey(tmp_path / "one", "--devices", "1"))
     _finish(_survey(tmp_path / "four", "--devices", "4"))
@@ -41,7 +36,7 @@ def test_sharded_over_four_host_devices_matches_one_device(tmp_path):
 
 
 def test_two_processes_merge_into_the_single_process_result(tmp_path):
-    address = f"localhost:{_free_port()}"
+    address = f"localhost:{free_port()}"
     flags = ["--coordinator", address, "--num-processes", "2"]
     ranks = [_survey(tmp_path / "multi", *flags, "--process-id", str(r), devices=1) for r in (0, 1)]
     for proc in ranks:
