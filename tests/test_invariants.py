@@ -18,6 +18,7 @@ import pytest
 import orbital_jax as oj
 from orbital_jax import scenarios, worlds
 from orbital_jax.types import OUTCOME_NAMES
+from orbital_jax.noise import Noise
 from outputs import badly_formed
 
 P = oj.Params()
@@ -27,7 +28,7 @@ MODES = {"orbital": P, "reactive": P.replace(orbital=False)}
 
 @partial(jax.jit, static_argnames="num_steps")
 def _run(batch, params, num_steps):
-    return jax.vmap(lambda w: oj.rollout(w, params, num_steps))(batch)
+    return jax.vmap(lambda w: oj.rollout(w, params, num_steps, noise=Noise()))(batch)
 
 
 def _np(tree):
@@ -154,7 +155,7 @@ def test_reached_world_is_frozen():
     _assert_frozen_from(traj, k)
     # and `step` returns a finished state unchanged, leaf by leaf
     state = oj.init_state(_W3, P)
-    step = jax.jit(oj.step)
+    step = jax.jit(partial(oj.step, noise=Noise()))
     for _ in range(k):
         state = step(state, _W3, P)
     assert bool(state.metrics.reached)
@@ -236,7 +237,7 @@ def test_step_jit_matches_eager():
     _, traj = oj.rollout(w, params, 400, record=True)
     first_avoid = int(np.argmax(np.asarray(traj.avoid)))
     assert first_avoid > 4
-    step = jax.jit(oj.step)
+    step = jax.jit(partial(oj.step, noise=Noise()))
     for _ in range(first_avoid - 4):
         state0 = step(state0, w, params)
     jitted, eager = [], []

@@ -6,6 +6,8 @@ rollout runs `N_REC` periods, and the Params values (traced leaves) change betwe
 
 from __future__ import annotations
 
+from functools import partial
+
 import dataclasses
 import math
 
@@ -24,7 +26,7 @@ from outputs import badly_formed
 SLOTS = 3  # obstacle slots of every constructed world in this module (one compiled rollout)
 N_REC = 2000  # periods of every recorded rollout in this module (200 s at the default dt)
 P = oj.Params()
-_step = jax.jit(oj.step)
+_step = jax.jit(partial(oj.step, noise=Noise()))
 
 
 def world(start, target, obstacles=(), heading=None, target_radius=None):

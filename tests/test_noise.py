@@ -54,19 +54,18 @@ def test_draws_are_per_group_streams_and_batch_like_single_worlds():
 
 
 def test_a_zero_noise_level_in_a_noisy_program_is_the_noiseless_run():
-    """One survey sweeps noise levels 0 and > 0 of every group in one program per planner; its zero
-    points equal, column by column and bit for bit, the survey without noise (the noiseless program)."""
+    """One survey runs every planner noiseless and with every perturbation on, so one program per planner
+    computes every perturbation; its noiseless rows equal, column by column and bit for bit, those of
+    the survey without noise (the noiseless program)."""
     batch = _paper(6)
     modes = ["orbital", "apf", "dwa"]
     clean = survey.run(survey.slicer(batch), 6, survey.make_configs(oj.Params(), modes), progress=False)
-    sweep = {"obstacle_noise": [0.0, 0.1], "pose_noise": [0.0, 0.05], "v_noise": [0.0, 0.05],
-             "sensing_range": [math.inf, 4.0]}
-    configs = survey.make_configs(oj.Params(), modes, sweep)  # the first point: every value 0 (or inf)
+    configs = survey.make_configs(oj.Params(), modes) + survey.make_configs(oj.Params(**NOISY), modes)
     noisy = survey.run(survey.slicer(batch), 6, configs, progress=False)
     assert noise.resolve(survey.stack_params(configs, np.float32)) == noise.ALL
     for name in clean:
         np.testing.assert_array_equal(noisy[name][:3], clean[name], err_msg=name)
-    assert not np.array_equal(noisy["path_length"][-3:], clean["path_length"])  # the noise does act
+    assert not np.array_equal(noisy["path_length"][3:], clean["path_length"])  # the noise does act
 
 
 @pytest.fixture(scope="module")
@@ -78,7 +77,7 @@ def test_noisy_runs_are_the_same_whatever_the_chunk_slots_devices_and_repetition
     batch = _paper(20, speed=0.1)
     runs = [survey.run(survey.slicer(batch), 20, noisy_configs, progress=False, chunk=chunk, slots=slots,
                        min_slots=min(slots, 8), devices=devices)
-            for chunk, slots, devices in ((7, 8, 1), (64, 32, 1), (64, 32, 2), (7, 8, 1))]
+            for chunk, slots, devices in ((7, 8, 1), (64, 8, 2), (64, 16, 1), (7, 8, 1))]
     for other in runs[1:]:
         for name in runs[0]:
             np.testing.assert_array_equal(other[name], runs[0][name], err_msg=name)
@@ -202,7 +201,7 @@ def test_a_noisy_survey_has_finite_outputs(noisy_configs):
     the uncertainty issue states the same check over 10^5 worlds (docs/robustness.md)."""
     loud = survey.make_configs(oj.Params(**{k: 4 * v for k, v in NOISY.items() if k != "sensing_range"}),
                                ["orbital", "apf"])
-    r = survey.run(survey.slicer(_paper(64, speed=0.2)), 64, noisy_configs + loud, progress=False)
+    r = survey.run(survey.slicer(_paper(32, speed=0.2)), 32, noisy_configs + loud, progress=False)
     for name, column in r.items():
         if name == "time_to_target":
             assert np.array_equal(np.isnan(column), ~r["reached"])

@@ -25,6 +25,7 @@ import orbital_jax as oj
 from orbital_jax.planners.orbital import Orbital
 from orbital_jax import numpy_baseline, reference, worlds
 from orbital_jax.survey import MODES
+from orbital_jax.noise import Noise
 from outputs import badly_formed
 
 NUM_WORLDS = 32
@@ -53,7 +54,7 @@ def batch():
 def jax_outcomes(batch):
     """The JAX batch (vmap of oj.rollout), float64, both modes from one compiled program."""
     with jax.enable_x64(True):
-        run = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, oj.num_steps_for(oj.Params()), planner=Orbital()),
+        run = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, oj.num_steps_for(oj.Params()), planner=Orbital(), noise=Noise()),
                                   in_axes=(0, None)))
         return {orbital: jax.tree.map(np.asarray, run(batch, oj.Params(orbital=orbital)))
                 for orbital in (True, False)}

@@ -22,13 +22,14 @@ import orbital_jax as oj
 from orbital_jax import planners, reference, worlds
 from orbital_jax.planners.apf import PotentialField
 from orbital_jax.planners.dwa import PYTHONROBOTICS
+from orbital_jax.noise import Noise
 
 NUM_WORLDS = 32
 
 
 @functools.cache
 def _batched(num_steps, planner):
-    return jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, num_steps, record=True, planner=planner),
+    return jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, num_steps, record=True, planner=planner, noise=Noise()),
                             in_axes=(0, None)))
 
 

@@ -29,6 +29,7 @@ from orbital_jax.planners.orbital import Orbital
 from orbital_jax import reference, scenarios, worlds
 from orbital_jax.control import CLOCKWISE, COUNTER_CLOCKWISE
 from orbital_jax.survey import MODES
+from orbital_jax.noise import Noise
 
 NUM_WORLDS = 64
 POSE_TOL = 1e-8
@@ -42,7 +43,7 @@ def _batched(num_steps, extended=False):
     """The recorded rollout vmapped over rows of (world, params), compiled once (and once more with the
     orbital-plus mechanisms, `extended`): every fixture of this module runs NUM_WORLDS rows of 25-slot
     float64 worlds through it."""
-    return jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, num_steps, record=True, planner=Orbital(extended))))
+    return jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, num_steps, record=True, planner=Orbital(extended), noise=Noise())))
 
 
 def _rows(params_per_row):
@@ -175,7 +176,7 @@ def test_float32_outcomes_match_reference_on_nearly_all_worlds(runs):
     """float32 (the default) against the float64 reference: same reached/collided on ≥ 90 % of worlds."""
     params, n, batch, out64, _ = runs
     batch32 = jax.tree.map(lambda a: a.astype(np.float32) if a.dtype == np.float64 else a, batch)
-    out32 = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, n, planner=Orbital()), in_axes=(0, None)))(batch32, params)
+    out32 = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, n, planner=Orbital(), noise=Noise()), in_axes=(0, None)))(batch32, params)
     same = (np.asarray(out32.reached) == out64.reached) & (np.asarray(out32.collided) == out64.collided)
     print(f"\nfloat32 vs float64 outcome agreement: {same.mean():.1%} of {NUM_WORLDS} worlds")
     assert same.mean() >= 0.9

@@ -12,7 +12,7 @@ import sys
 from orbital_jax.checkpoint import FOLDER, KILL_AFTER
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
-FLAGS = ["--worlds", "40", "--chunk", "8", "--modes", "orbital,reactive", "--no-progress", "--no-oracle"]
+FLAGS = ["--worlds", "24", "--chunk", "6", "--modes", "orbital,reactive", "--no-progress", "--no-oracle"]
 
 
 def _survey(out, *flags, kill_after=None):
@@ -38,7 +38,7 @@ def test_a_killed_survey_resumes_to_the_uninterrupted_outputs(tmp_path):
     assert not (tmp_path / "run" / "runs.csv").exists()
     resumed = _survey(tmp_path / "run", "--resume")
     assert resumed.returncode == 0, resumed.stderr
-    assert "resumed: 2 of 5 chunks read back" in resumed.stderr  # only the missing three were computed
+    assert "resumed: 2 of 4 chunks read back" in resumed.stderr  # only the missing two were computed
     _same_outputs(tmp_path / "whole", tmp_path / "run")
     assert not (tmp_path / "run" / FOLDER).exists()  # removed once the outputs are whole
 

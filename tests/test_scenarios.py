@@ -13,6 +13,7 @@ import orbital_jax as oj
 from orbital_jax.planners.orbital import Orbital
 from orbital_jax import scenarios
 from orbital_jax.survey import MODES
+from orbital_jax.noise import Noise
 from outputs import badly_formed
 
 P = oj.Params()
@@ -25,8 +26,8 @@ CONFIGS = {
     "reactive_no_rule3": P.replace(orbital=False, rule3=False),
 }
 
-_run = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, N, planner=Orbital()), in_axes=(0, None)))
-_run_plus = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, N, planner=Orbital(True)), in_axes=(0, None)))
+_run = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, N, planner=Orbital(), noise=Noise()), in_axes=(0, None)))
+_run_plus = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, N, planner=Orbital(True), noise=Noise()), in_axes=(0, None)))
 
 
 @pytest.fixture(scope="module")

@@ -16,6 +16,7 @@ from orbital_jax import Params, init_state, num_steps_for, report, rollout, step
 from orbital_jax.metrics import outcome
 from orbital_jax.types import OUTCOME_NAMES
 from orbital_jax.worldfile import dumps, iter_dumps, params_to_json, world_to_json
+from orbital_jax.noise import Noise
 
 # Small, fast runs: 100 s horizon, shared shapes so the compiled chunk program is reused across tests.
 FAST = ["--param", "t_max=100", "--no-progress", "--chunk", "16"]
@@ -54,7 +55,7 @@ def test_batched_step_pairs_each_slot_with_its_world_and_params():
         last = jax.tree.map(lambda a: jnp.moveaxis(jnp.asarray(a), 0, -1), batch)
         run = jax.jit(lambda s: jax.lax.fori_loop(0, num_steps, lambda _, s: step(s, last, params), s))
         got = outcome(run(init_state(last, params)), last, params)
-        want = jax.vmap(lambda w, p: rollout(w, p, num_steps))(batch, params)
+        want = jax.vmap(lambda w, p: rollout(w, p, num_steps, noise=Noise()))(batch, params)
     for name in OUTCOME_NAMES:
         np.testing.assert_allclose(np.asarray(getattr(got, name)), np.asarray(getattr(want, name)),
                                    rtol=1e-9, atol=1e-9, err_msg=name)
@@ -110,7 +111,7 @@ def test_paper_modes_give_the_same_rows_beside_orbital_plus_and_other_planners()
         np.testing.assert_array_equal(refilled[name][0], mixed[name][5], err_msg=name)
     # and they are its: one-world rollouts of the dynamic window (float32 rounds the survey's layout apart
     # from vmap's, and a flipped choice moves a finish by a period or two; another planner by hundreds)
-    one = jax.vmap(lambda w: rollout(w, base, num_steps_for(base), planner="dwa"))(make(np.arange(8)))
+    one = jax.vmap(lambda w: rollout(w, base, num_steps_for(base), planner="dwa", noise=Noise()))(make(np.arange(8)))
     assert np.abs(mixed["steps"][5][:8] - np.asarray(one.steps)).max() <= 3
     assert (mixed["switches"][2] != mixed["switches"][1]).any()
 
@@ -127,7 +128,7 @@ def test_survey_slots_match_one_world_rollouts():
         got = survey.run(survey.slicer(batch), 12, configs, num_steps, chunk=12, slots=8, min_slots=2,
                          dtype=np.float64, progress=False)
         for c, config in enumerate(configs):
-            want = jax.vmap(lambda w: rollout(w, config.params, num_steps))(batch)
+            want = jax.vmap(lambda w: rollout(w, config.params, num_steps, noise=Noise()))(batch)
             for name in OUTCOME_NAMES:
                 np.testing.assert_allclose(got[name][c], np.asarray(getattr(want, name)), rtol=1e-9, atol=1e-9,
                                            err_msg=f"{config.mode} {name}")
