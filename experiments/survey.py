@@ -499,6 +499,7 @@ def _run_groups(plan: Plan, indices: np.ndarray, args, dtype, progress: bool, lo
                            stats=stats)
                 if args.oracle:
                     part |= _oracle(plan, piece, g, args.chunk, False, len(members))
+                load["compile_s"] = load.get("compile_s", 0.0) + stats.pop("compile_s", 0.0)
                 checkpoint.save(g, int(piece[0]), len(piece), part, stats)
             else:
                 part, stats = stored
@@ -603,7 +604,8 @@ def _run_share(plan: Plan, args, dtype):
     gathered = multihost_utils.process_allgather(padded)
     merged = {k: np.concatenate(list(v), axis=1)[:, :plan.num_worlds] for k, v in gathered.items()}
     totals = multihost_utils.process_allgather(np.array([load.get("live_steps", 0), load.get("slot_steps", 0)]))
-    return merged, {"live_steps": int(totals[:, 0].sum()), "slot_steps": int(totals[:, 1].sum())}, checkpoint
+    return merged, {"live_steps": int(totals[:, 0].sum()), "slot_steps": int(totals[:, 1].sum()),
+                    "compile_s": load.get("compile_s", 0.0)}, checkpoint
 
 
 def _check_process_flags(args) -> None:
@@ -673,6 +675,7 @@ def _survey(args, plan: Plan) -> int:
     fig11 = None if args.worlds_file else _fig11_gain(plan, args, dtype)
     summary = _summary(plan, results, fig11, args, wall)
     summary["run"]["live_fraction"] = load["live_steps"] / max(load["slot_steps"], 1)
+    summary["run"]["compile_s"] = load.get("compile_s", 0.0)  # this process's (process 0's)
     summary["run"]["processes"] = jax.process_count()
     written = [os.path.join(args.out, name) for name in OUTPUTS]
     report.write_atomic(written[0], report.runs_rows(plan.configs, results, plan.world_ids))
@@ -686,7 +689,8 @@ def _survey(args, plan: Plan) -> int:
     checkpoint.finish()  # the outputs are whole: the finished chunks are no longer needed
     print(report.summary_table(summary))
     print(_params_line(plan))
-    print(f"{plan.num_worlds} worlds × {len(plan.configs)} configs in {wall:.1f} s; outputs in {args.out}/")
+    print(f"{plan.num_worlds} worlds × {len(plan.configs)} configs in {wall:.1f} s (compiling "
+          f"{summary['run']['compile_s']:.1f} s of it); outputs in {args.out}/")
     if args.compare:
         new = report.read_csv(written[0])
         diffs = report.differences(new, report.read_csv(args.compare), time_tol=args.tolerance)

@@ -13,6 +13,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import itertools
+import time
 from functools import partial
 from typing import Callable, Mapping, Sequence
 
@@ -307,8 +308,8 @@ def run(
     chunk, whatever `num_worlds`.
     `num_steps` caps every run (default `horizon(configs)`: each configuration runs to its own t_max at
     its own dt; a smaller cap stops the runs there). Returns the Outcome fields as numpy arrays
-    (len(configs), num_worlds); `stats`, if given, receives the computed slot-steps and the live
-    world-steps.
+    (len(configs), num_worlds); `stats`, if given, receives the computed slot-steps, the live
+    world-steps and the seconds spent compiling (or loading from JAX's persistent cache) the programs.
     """
     num_steps = horizon(configs) if num_steps is None else num_steps
     if chunk < 1 or slots < 1 or (min_slots is not None and min_slots < 1):
@@ -343,7 +344,13 @@ def run(
         split = jax.tree.map(lambda a: a.reshape((devices, part) + a.shape[1:]), batch)
         num_valid = np.clip(len(indices) - part * np.arange(devices), 0, part).astype(np.int32)
         out = {}
-        for members, params, evaluate, widths in programs:
+        for i, (members, params, evaluate, widths) in enumerate(programs):
+            if first == 0:  # compiled (or loaded from the persistent cache) ahead of the first chunk, timed
+                started = time.perf_counter()
+                evaluate = evaluate.lower(split, params, num_valid).compile()
+                programs[i] = (members, params, evaluate, widths)
+                if stats is not None:
+                    stats["compile_s"] = stats.get("compile_s", 0.0) + time.perf_counter() - started
             got, periods = jax.device_get(evaluate(split, params, num_valid))
             # (devices, configs, part) -> (configs, worlds of the chunk)
             got = {n: np.moveaxis(np.asarray(getattr(got, n)), 0, 1).reshape(len(members), -1)[:, : len(indices)]

@@ -1,6 +1,6 @@
 """orbital-survey --resume: a survey killed with SIGKILL at a chunk boundary (the `checkpoint.KILL_AFTER`
 hook, no timing) and resumed ends with the outputs of an uninterrupted run, byte for byte (summary.json
-but for its wall time), in one process and in two; a resume of another configuration is refused."""
+but for its wall and compile times), in one process and in two; a resume of another configuration is refused."""
 
 from __future__ import annotations
 
@@ -25,8 +25,8 @@ def _same_outputs(a, b):
     for name in ("runs.csv", "failures.json"):
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
     first, second = (json.loads((x / "summary.json").read_text()) for x in (a, b))
-    for summary in (first, second):
-        del summary["run"]["wall_time_s"]  # the one field two runs of the same command never share
+    for summary in (first, second):  # the times, which two runs of the same command never share
+        del summary["run"]["wall_time_s"], summary["run"]["compile_s"]
     assert first == second
 
 
