@@ -9,6 +9,8 @@ import os
 import subprocess
 import sys
 
+import pytest
+
 from orbital_jax.checkpoint import FOLDER, KILL_AFTER
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
@@ -21,17 +23,28 @@ def _survey(out, *flags, kill_after=None):
                           cwd=ROOT, env=env, capture_output=True, text=True, timeout=600)
 
 
-def _same_outputs(a, b):
+@pytest.fixture(scope="module")
+def whole(tmp_path_factory):
+    """The uninterrupted run's outputs."""
+    out = tmp_path_factory.mktemp("whole")
+    assert _survey(out).returncode == 0
+    return out
+
+
+def _same_outputs(a, b, layout=()):
+    """The outputs of two runs agree byte for byte, summary.json but for its times and the `layout`
+    fields of its `run` (how many processes and devices ran it, and so the share of live slots: they change
+    no result)."""
     for name in ("runs.csv", "failures.json"):
         assert (a / name).read_bytes() == (b / name).read_bytes(), name
     first, second = (json.loads((x / "summary.json").read_text()) for x in (a, b))
     for summary in (first, second):  # the times, which two runs of the same command never share
-        del summary["run"]["wall_time_s"], summary["run"]["compile_s"]
+        for key in ("wall_time_s", "compile_s", *layout):
+            del summary["run"][key]
     assert first == second
 
 
-def test_a_killed_survey_resumes_to_the_uninterrupted_outputs(tmp_path):
-    assert _survey(tmp_path / "whole").returncode == 0
+def test_a_killed_survey_resumes_to_the_uninterrupted_outputs(tmp_path, whole):
     killed = _survey(tmp_path / "run", kill_after=2)
     assert killed.returncode == -9  # SIGKILL after the second chunk was saved
     assert len(list((tmp_path / "run" / FOLDER).glob("*.npz"))) == 2
@@ -39,19 +52,19 @@ def test_a_killed_survey_resumes_to_the_uninterrupted_outputs(tmp_path):
     resumed = _survey(tmp_path / "run", "--resume")
     assert resumed.returncode == 0, resumed.stderr
     assert "resumed: 2 of 4 chunks read back" in resumed.stderr  # only the missing two were computed
-    _same_outputs(tmp_path / "whole", tmp_path / "run")
+    _same_outputs(whole, tmp_path / "run")
     assert not (tmp_path / "run" / FOLDER).exists()  # removed once the outputs are whole
 
 
-def test_a_killed_two_process_survey_resumes(tmp_path):
-    assert _survey(tmp_path / "whole", "--processes", "2").returncode == 0
+def test_a_killed_two_process_survey_resumes(tmp_path, whole):
+    """Against the one-process run: two processes give the same rows (tests/test_parallel.py)."""
     killed = _survey(tmp_path / "run", "--processes", "2", kill_after=1)
     assert killed.returncode != 0
     assert not (tmp_path / "run" / "runs.csv").exists()
     resumed = _survey(tmp_path / "run", "--processes", "2", "--resume")
     assert resumed.returncode == 0, resumed.stderr
     assert "resumed:" in resumed.stderr
-    _same_outputs(tmp_path / "whole", tmp_path / "run")
+    _same_outputs(whole, tmp_path / "run", layout=("processes", "devices", "live_fraction"))
 
 
 def test_a_resume_of_another_configuration_is_one_line(tmp_path):

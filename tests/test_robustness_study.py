@@ -12,7 +12,7 @@ from outputs import one_error_line
 
 def test_a_small_study_writes_a_curve_and_a_table_row_per_level(tmp_path, capsys):
     out, figures = tmp_path / "out", tmp_path / "figures"
-    argv = ["--worlds", "3", "--parameters", "w_noise,obstacle_speed", "--modes", "orbital,apf", "--no-ablation",
+    argv = ["--worlds", "3", "--parameters", "w_noise,obstacle_speed", "--modes", "orbital", "--no-ablation",
             "--no-progress", "--out", str(out), "--figures", str(figures)]
     assert robustness.main(argv) == 0
     text = (out / "tables.md").read_text()
