@@ -31,6 +31,7 @@ from matplotlib.patches import Circle, FancyArrowPatch, Patch
 from . import control, orbital, plus
 from .perception import influence_radius
 from .report import NUMBER_COLUMNS, ORACLE_COLUMNS, OUTCOME_COLUMNS
+from .stats import world_gains
 from .simulate import noise_for, planner_for, rollout
 from .types import Outcome, Params, Trajectory, World, make_world, num_steps_for, stack_worlds
 
@@ -664,8 +665,9 @@ def paired_gains(rows: list[dict], summary: dict) -> dict[str, np.ndarray]:
     for label, pair in (summary.get("paired") or {}).items():
         a, b = pair.get("modes") or ("orbital", "reactive")
         point = tuple(f"{float((pair.get('sweep') or {}).get(k, np.nan)):.10g}" for k in sweep)
-        gains[label] = np.asarray([1.0 - t[a] / t[b] for (at, _), t in times.items()
-                                   if at == point and a in t and b in t and t[b] > 0])
+        t_a, t_b = np.array([[t[a], t[b]] for (at, _), t in times.items()
+                             if at == point and a in t and b in t]).reshape(-1, 2).T
+        gains[label] = world_gains(t_a, t_b, t_b > 0)
     return {k: v for k, v in gains.items() if len(v)}
 
 

@@ -61,6 +61,11 @@ def _on_passable(r: dict, c: int) -> dict:
     }
 
 
+def world_gains(t_a: np.ndarray, t_b: np.ndarray, both: np.ndarray) -> np.ndarray:
+    """The per-world time gains 1 − T_A / T_B of A over B on the worlds where both reached (`both`)."""
+    return 1.0 - t_a[both] / t_b[both]
+
+
 def paired_gain(t_orbital: np.ndarray, t_reactive: np.ndarray, both: np.ndarray, seed: int = 0,
                 resamples: int = 2000) -> dict:
     """The time gain of orbital over reactive on the worlds where both reached the target, two ways, each
@@ -69,7 +74,7 @@ def paired_gain(t_orbital: np.ndarray, t_reactive: np.ndarray, both: np.ndarray,
     1 − mean T_orbital / mean T_reactive (the paper's comparison of the mean times of its runs); and the
     fraction of worlds where orbital was faster."""
     t_o, t_r = t_orbital[both], t_reactive[both]
-    gain = 1.0 - t_o / t_r
+    gain = world_gains(t_orbital, t_reactive, both)
     if gain.size == 0:
         return {"worlds_both_reached": 0, "mean_gain": None, "ci95": None, "gain_of_means": None,
                 "gain_of_means_ci95": None, "orbital_faster": None}
