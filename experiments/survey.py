@@ -357,48 +357,14 @@ def _pair(text: str, modes: list[str]) -> tuple[str, str]:
     return a, b
 
 
-def _pairs(modes: dict, pairs) -> list[tuple[str, int, int]]:
-    """(label, index of A, index of B) of the paired comparisons at one point: the `--pair` ones, labelled
-    "A:B", or by default each orbital<suffix> mode against reactive<suffix>, labelled by the suffix, and
-    each other planner's mode against orbital, labelled "mode:orbital"."""
-    from orbital_jax.survey import PLANNER_OF
-
-    if pairs:
-        return [(f"{a}:{b}", modes[a], modes[b]) for a, b in pairs]
-    found = []
-    for mode, o in modes.items():
-        variant = mode[len("orbital"):]
-        if mode.startswith("orbital") and "reactive" + variant in modes:
-            found.append((variant.strip("-"), o, modes["reactive" + variant]))
-    if "orbital" in modes:
-        found += [(f"{mode}:orbital", i, modes["orbital"]) for mode, i in modes.items() if mode in PLANNER_OF]
-    return found
-
-
 def _summary(plan: Plan, results, fig11_gain, args, wall) -> dict:
     import jax
 
-    from orbital_jax.stats import paired_gain, summarise
+    from orbital_jax.report import config_summaries, paired_summaries
     from orbital_jax.worldfile import params_to_json
 
-    configs = plan.configs
-    summary = {"configs": {}, "paired": {}}
-    for c, config in enumerate(configs):
-        summary["configs"][config.name] = {"mode": config.mode, "planner": config.planner, "sweep": dict(config.sweep),
-                                           "params": params_to_json(config.params), **summarise(results, c)}
-    for group, family in zip(plan.groups, plan.families):
-        for c in group:
-            summary["configs"][configs[c].name]["family"] = family and dataclasses.asdict(family)
-    by_point = {}
-    for c, config in enumerate(configs):
-        by_point.setdefault(config.sweep, {})[config.mode] = c
-    for point, modes in by_point.items():  # the pairs (`_pairs`) at every point
-        for name, o, r in _pairs(modes, args.pairs):
-            both = results["reached"][o] & results["reached"][r]
-            label = " ".join([name] * bool(name) + [f"{k}={v:.10g}" for k, v in point]) or "all worlds"
-            summary["paired"][label] = {"modes": [configs[o].mode, configs[r].mode], "sweep": dict(point),
-                                        **paired_gain(results["time_to_target"][o], results["time_to_target"][r],
-                                                      both, seed=args.seed)}
+    summary = {"configs": config_summaries(plan.configs, results, plan.groups, plan.families),
+               "paired": paired_summaries(plan.configs, results, args.pairs, args.seed)}
     summary.update(
         fig11_gain=fig11_gain,
         run={

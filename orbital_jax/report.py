@@ -1,9 +1,11 @@
-"""Survey outputs: the per-run table (runs.csv), atomic file writing, the terminal summary table, and
-the comparison of a run against a baseline table (regression checks)."""
+"""Survey outputs: the per-run table (runs.csv), the per-configuration and paired parts of summary.json,
+atomic file writing, the terminal summary table, and the comparison of a run against a baseline table
+(regression checks)."""
 
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import os
 import tempfile
@@ -11,7 +13,8 @@ from typing import Sequence
 
 import numpy as np
 
-from .survey import Config
+from .stats import paired_gain, summarise
+from .survey import PLANNER_OF, Config
 
 OUTCOME_COLUMNS = ("reached", "collided", "timed_out", "success")
 NUMBER_COLUMNS = ("time_to_target", "collision_time", "path_length", "min_clearance", "switches",
@@ -20,6 +23,54 @@ NUMBER_COLUMNS = ("time_to_target", "collision_time", "path_length", "min_cleara
 ORACLE_COLUMNS = ("passable", "shortest_path")
 # Paper figures (§VI): every run reaches the target; orbital is 6 % faster on average, 8 % on fig. 11.
 PAPER = {"success_rate": 1.0, "mean_gain": 0.06, "fig11_gain": 0.08}
+
+
+def config_summaries(configs: Sequence[Config], results: dict, groups: Sequence[Sequence[int]],
+                     families: Sequence) -> dict:
+    """summary.json's `configs`: each configuration's mode, planner, sweep point, params and statistics
+    (`stats.summarise`), and the world family (`worlds.Family`, None for a world file) of its group."""
+    from .worldfile import params_to_json
+
+    out = {config.name: {"mode": config.mode, "planner": config.planner, "sweep": dict(config.sweep),
+                         "params": params_to_json(config.params), **summarise(results, c)}
+           for c, config in enumerate(configs)}
+    for group, family in zip(groups, families):
+        for c in group:
+            out[configs[c].name]["family"] = family and dataclasses.asdict(family)
+    return out
+
+
+def default_pairs(modes: dict, pairs) -> list[tuple[str, int, int]]:
+    """(label, index of A, index of B) of the paired comparisons at one point (`modes`: mode -> config
+    index): the `pairs` (A, B) given, labelled "A:B", or by default each orbital<suffix> mode against
+    reactive<suffix>, labelled by the suffix, and each other planner's mode against orbital, labelled
+    "mode:orbital"."""
+    if pairs:
+        return [(f"{a}:{b}", modes[a], modes[b]) for a, b in pairs]
+    found = []
+    for mode, o in modes.items():
+        variant = mode[len("orbital"):]
+        if mode.startswith("orbital") and "reactive" + variant in modes:
+            found.append((variant.strip("-"), o, modes["reactive" + variant]))
+    if "orbital" in modes:
+        found += [(f"{mode}:orbital", i, modes["orbital"]) for mode, i in modes.items() if mode in PLANNER_OF]
+    return found
+
+
+def paired_summaries(configs: Sequence[Config], results: dict, pairs, seed: int) -> dict:
+    """summary.json's `paired`: the paired time gain (`stats.paired_gain`, bootstrap seeded by `seed`) of
+    every pair of `default_pairs` at every sweep point, labelled by the pair and the point."""
+    by_point: dict = {}
+    for c, config in enumerate(configs):
+        by_point.setdefault(config.sweep, {})[config.mode] = c
+    out = {}
+    for point, modes in by_point.items():
+        for name, a, b in default_pairs(modes, pairs):
+            both = results["reached"][a] & results["reached"][b]
+            label = " ".join([name] * bool(name) + [f"{k}={v:.10g}" for k, v in point]) or "all worlds"
+            out[label] = {"modes": [configs[a].mode, configs[b].mode], "sweep": dict(point),
+                          **paired_gain(results["time_to_target"][a], results["time_to_target"][b], both, seed=seed)}
+    return out
 
 
 def _cell(name: str, value) -> str:
