@@ -221,7 +221,8 @@ def summary_table(summary: dict) -> str:
         if sum(f.values()):
             lines.append(f"{'':<28} failures: {f['collision']} collision, {f['oscillation']} oscillation, "
                          f"{f['trapped']} trapped")
-    lines.append(f"paper (§VI): success {_pct(PAPER['success_rate'])} in every run")
+    if any(s.get("mode", "orbital").startswith(("orbital", "reactive")) for s in summary["configs"].values()):
+        lines.append(f"paper (§VI): success {_pct(PAPER['success_rate'])} in every run")  # its two activations
     for name, p in summary.get("paired", {}).items():
         first, second = p.get("modes", ("orbital", "reactive"))
         paper_pair = first.startswith("orbital") and second == "reactive" + first[len("orbital"):]
