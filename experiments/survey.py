@@ -511,6 +511,7 @@ def fingerprint(plan: Plan, args, dtype) -> dict:
             "families": [repr(f) for f in plan.families], "configs": [c.name for c in plan.configs],
             "params": [params_to_json(c.params) for c in plan.configs], "horizon_steps": plan.num_steps,
             "dtype": np.dtype(dtype).name, "chunk": args.chunk, "processes": jax.process_count(),
+            "jax_version": jax.__version__, "backend": jax.default_backend(),
             "oracle": args.oracle,
             "world_ids": hashlib.sha256(np.asarray(plan.world_ids, np.int64).tobytes()).hexdigest()}
 

@@ -85,6 +85,9 @@ class Checkpoint:
             shutil.rmtree(self.folder, ignore_errors=True)
             os.makedirs(self.folder)
             _fsync_write(self.manifest, lambda h: h.write(json.dumps(self.fingerprint, indent=1).encode()))
+        # A process on another machine, whose --out is not process 0's folder, keeps its own chunks there
+        # (a resume then needs the same machines, or a shared --out).
+        os.makedirs(self.folder, exist_ok=True)
         self.done = self._read_done()
 
     def _read_done(self) -> dict:

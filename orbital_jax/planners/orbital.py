@@ -68,8 +68,9 @@ class Orbital:
         x_o, y_o = orbital.obstacle_frame(p, centre, world.target)
         same_obstacle = state.avoiding & (memory.obstacle == k)
         previous = jnp.maximum(memory.obstacle, 0)  # −1 (none) reads slot 0: only used while avoiding
+        # An obstacle the robot no longer perceives (out of its sensing range) overlaps nothing it sees.
         overlap = orbital.influences_overlap(centre, r_infl_k, selection.pick(world.obstacles[:, :2], previous),
-                                             selection.pick(r_infl, previous))
+                                             selection.pick(r_infl, previous)) & selection.pick(world.valid, previous)
         carried = switch(params.group_rule2,
                          lambda: selection.pick(geometry.group, k) == selection.pick(geometry.group, previous),
                          orbital.direction_carries_over(same_obstacle, overlap, params.rule2_overlap))
