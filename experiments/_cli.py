@@ -15,6 +15,18 @@ class Parser(argparse.ArgumentParser):
         raise UsageError(message)
 
 
+def add_study_flags(p: argparse.ArgumentParser, name: str) -> None:
+    """The flags every study command shares: --out (default out/<name>), --figures, --no-progress and
+    --plots-only."""
+    p.add_argument("--out", default=f"out/{name}",
+                   help=f"folder of the surveys' outputs and tables.md (default out/{name})")
+    p.add_argument("--figures", default="figures",
+                   help="folder of the plots (default figures; the committed ones are docs/figures)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+    p.add_argument("--plots-only", action="store_true",
+                   help="redraw the plots and tables from the surveys already in --out, running none")
+
+
 def check_out_dir(out: str, flag: str = "--out") -> None:
     """Check, before any work and without leaving anything behind, that `out` is (or can be made) a
     folder this process can write into: every existing part of the path is a folder, and a probe file can

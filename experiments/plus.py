@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from experiments._cli import Parser, UsageError, run_study
+from experiments._cli import Parser, UsageError, add_study_flags, run_study
 from experiments.reproduction import _ci, _pct, _spl, survey
 from orbital_jax.types import PLUS_MECHANISMS
 
@@ -29,13 +29,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--worlds", type=int, default=10000, help="worlds of the target surveys (default 10000)")
     p.add_argument("--ablation-worlds", type=int, default=2000,
                    help="worlds of the ablation surveys, paper and sparse (default 2000)")
-    p.add_argument("--out", default=os.path.join("out", "plus"),
-                   help="folder of the surveys' outputs and tables.md (default out/plus)")
-    p.add_argument("--figures", default="figures",
-                   help="folder of the plots (default figures; the committed ones are docs/figures)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--plots-only", action="store_true",
-                   help="redraw the plots and tables from the surveys already in --out, running none")
+    add_study_flags(p, "plus")
     return p
 
 

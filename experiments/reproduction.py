@@ -15,7 +15,7 @@ import sys
 
 import numpy as np
 
-from experiments._cli import Parser, UsageError, run_study, run_survey_quietly
+from experiments._cli import Parser, UsageError, add_study_flags, run_study, run_survey_quietly
 
 OVERLAPS = "0,0.25,0.5,0.75,1,1.5,2,inf"
 ROBOT_RADII = "0.2,0.4,0.6,0.8,1"
@@ -32,13 +32,7 @@ FIG3_LABELS = {"reactive": [0.71, 1.49, 2.33, 3.28, 6.26, 8.85, 11.19, 13.38, 15
 def build_parser() -> argparse.ArgumentParser:
     p = Parser(prog="orbital-reproduction", description=__doc__.splitlines()[0])
     p.add_argument("--worlds", type=int, default=1000, help="worlds per survey (default 1000)")
-    p.add_argument("--out", default=os.path.join("out", "reproduction"),
-                   help="folder of the surveys' outputs and tables.md (default out/reproduction)")
-    p.add_argument("--figures", default="figures",
-                   help="folder of the plots (default figures; the committed ones are docs/figures)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--plots-only", action="store_true",
-                   help="redraw the plots and tables from the surveys already in --out, running none")
+    add_study_flags(p, "reproduction")
     return p
 
 

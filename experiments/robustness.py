@@ -18,7 +18,7 @@ import sys
 
 import numpy as np
 
-from experiments._cli import Parser, UsageError, run_study
+from experiments._cli import Parser, UsageError, add_study_flags, run_study
 from experiments.reproduction import _pct, survey, wilson
 
 MODES = "orbital,reactive,orbital-plus,reactive-plus,apf,dwa"
@@ -48,15 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--modes", default=MODES, help=f"comma-separated modes (default {MODES})")
     p.add_argument("--parameters", default=",".join(LEVELS),
                    help=f"comma-separated uncertainties to sweep, of: {', '.join(LEVELS)} (default all)")
-    p.add_argument("--out", default=os.path.join("out", "robustness"),
-                   help="folder of the surveys' outputs and tables.md (default out/robustness)")
-    p.add_argument("--figures", default="figures",
-                   help="folder of the plots (default figures; the committed ones are docs/figures)")
     p.add_argument("--no-ablation", action="store_true",
                    help="skip the ablation of orbital-plus's mechanisms under uncertainty")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars")
-    p.add_argument("--plots-only", action="store_true",
-                   help="redraw the plots and tables from the surveys already in --out, running none")
+    add_study_flags(p, "robustness")
     return p
 
 
