@@ -66,7 +66,7 @@ def _check_out(out: str) -> None:
 
 def paper_figures(out: str, quick: bool = False) -> list[str]:
     """Figures 3, 5–11 into `out`; returns the written paths."""
-    from orbital_jax import Params, plotting, scenarios
+    from orbital_jax import Params, paper_figures, plotting, scenarios
 
     p = Params()
     reactive = p.replace(orbital=False)
@@ -85,31 +85,31 @@ def paper_figures(out: str, quick: bool = False) -> list[str]:
     path = lambda name: os.path.join(out, name)  # noqa: E731
     f = FIGURE_FILES
     written = [
-        plotting.save_trajectory_pair(
+        paper_figures.save_trajectory_pair(
             path(f[0]), [runs["fig3a"], runs["fig3b"]],
             ["(a) Without orbital algorithm (reactive: $D_{RO} \\leq R_I$)",
              "(b) With orbital algorithm (segment test)"],
             "Fig. 3 — robot trajectory while anticipating or not the obstacle collision"),
-        plotting.save_limit_cycles(path(f[1]), n=25 if quick else 61, density=0.8 if quick else 1.4),
-        plotting.save_areas(path(f[2]), n=121 if quick else 301),
-        plotting.save_trajectory_pair(
+        paper_figures.save_limit_cycles(path(f[1]), n=25 if quick else 61, density=0.8 if quick else 1.4),
+        paper_figures.save_areas(path(f[2]), n=121 if quick else 301),
+        paper_figures.save_trajectory_pair(
             path(f[3]), [runs["fig7a"], runs["fig7b"]],
             ["(a) Rule 2 off: direction not imposed", "(b) Rule 2 on: direction kept while avoiding"],
             "Fig. 7 — influence of Rule 2 (orbital mode, two overlapping obstacles)", controller=True),
-        plotting.save_controller_single(
+        paper_figures.save_controller_single(
             path(f[4]), runs["fig8"], "Orbital mode, Rules 1–3 on",
             "Fig. 8 — obstacles in a U shape"),
-        plotting.save_trajectory_pair(
+        paper_figures.save_trajectory_pair(
             path(f[5]), [runs["fig9a"], runs["fig9b"]],
             ["(a) Rule 3 off ($\\xi$ = 0: $R_c = R_I$)",
              f"(b) Rule 3 on ($R_c = R_I - \\xi$, $\\xi$ = {float(p.xi):g} m)"],
             "Fig. 9 — trajectory oscillations (reactive activation, $D_{RO} \\leq R_I$)", controller=True,
             time_labels=False, zoom=_around(runs["fig9a"].world, 0, 2.8)),
-        plotting.save_lyapunov(
+        paper_figures.save_lyapunov(
             path(f[6]), runs["fig3a"],
             "Fig. 10 — Lyapunov functions of the two controllers along the fig. 3(a) run (reactive), "
             f"{plotting.describe(runs['fig3a'])}"),
-        plotting.save_trajectory_pair(
+        paper_figures.save_trajectory_pair(
             path(f[7]), [runs["fig11a"], runs["fig11b"]],
             ["(a) Without orbital algorithm (reactive)", "(b) With orbital algorithm"],
             "Fig. 11 — 25 obstacles (world 3 of the paper family, seed 0)"),
@@ -170,10 +170,10 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(argv)
         if args.survey_worlds is not None and args.survey_worlds < 1:
             raise UsageError(f"--survey-worlds must be at least 1, got {args.survey_worlds}")
-        from orbital_jax import compile_cache, plotting
+        from orbital_jax import compile_cache, plotting, report, survey_plots
 
         compile_cache.enable()
-        data = plotting.load_survey(args.survey) if args.survey else None
+        data = report.load_survey(args.survey) if args.survey else None
         scene = _animated_scene(args)
         _check_out(args.out)
     except (UsageError, ValueError) as error:  # SurveyDataError is a ValueError
@@ -190,12 +190,12 @@ def main(argv=None) -> int:
         for path in paper_figures(args.out, args.quick):
             print(path, flush=True)
         if data is not None:
-            paths = plotting.survey_plots(args.survey, dest=args.out)
+            paths = survey_plots.survey_plots(args.survey, dest=args.out)
         else:
             worlds = args.survey_worlds or (32 if args.quick else 300)
             with tempfile.TemporaryDirectory(prefix="orbital-figures-") as folder:
                 _run_survey(folder, worlds)
-                paths = plotting.survey_plots(folder, dest=args.out)
+                paths = survey_plots.survey_plots(folder, dest=args.out)
     finally:
         plotting.DPI = dpi
     for path in paths:

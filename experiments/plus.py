@@ -147,7 +147,7 @@ def figures(folder: str, figures_dir: str) -> list[str]:
     each in orbital and orbital-plus side by side."""
     import jax
 
-    from orbital_jax import Params, plotting, scenarios, worlds
+    from orbital_jax import Params, paper_figures, plotting, scenarios, worlds
     from orbital_jax.survey import MODES
 
     base, plus_params = Params(), Params().replace(**MODES["orbital-plus"])
@@ -160,7 +160,7 @@ def figures(folder: str, figures_dir: str) -> list[str]:
     for j, (name, _) in enumerate(scenes):
         file = "plus_fig11.png" if name == "fig11" else f"plus_failure_{j}.png"
         title = "fig. 11's world" if name == "fig11" else f"paper family, seed 0, {name}: orbital fails"
-        paths.append(plotting.save_trajectory_pair(os.path.join(figures_dir, file), runs[2 * j:2 * j + 2],
+        paths.append(paper_figures.save_trajectory_pair(os.path.join(figures_dir, file), runs[2 * j:2 * j + 2],
                                                    ["orbital (paper)", "orbital-plus"], title, controller=True,
                                                    time_labels=False))
     return paths

@@ -8,15 +8,11 @@ the run differs from the baseline table.
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import itertools
-import json
 import math
 import os
-import platform
 import sys
 import time
-from typing import Callable
 
 import numpy as np
 
@@ -27,7 +23,6 @@ from experiments._cli import Parser, UsageError, check_out_dir
 RANDOM_WORLD_DEFAULTS = {"worlds": 1000, "family": "paper", "obstacles": 25}
 # Family parameters (worlds.FAMILY_PARAMS) and the robot's radius, which a family point sets for its runs.
 FAMILY_KEYS = ("obstacles", "r_min", "r_max", "max_overlap", "obstacle_speed", "robot_radius")
-OUTPUTS = ("runs.csv", "summary.json", "failures.json")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -129,26 +124,6 @@ def _param_value(key: str, text: str, flag: str):
     return parse_param_value(key, value, where=flag)
 
 
-@dataclasses.dataclass(frozen=True)
-class Plan:
-    """What a checked command runs: its configurations, grouped by the worlds they need, and the worlds."""
-
-    base: object  # Params: defaults < world file's params < --param
-    configs: list  # survey.Config, every mode at every sweep point
-    groups: list  # config indices per world group (survey.world_groups)
-    world_ids: np.ndarray  # the id of each world, in runs.csv and failures.json
-    world_chunk: Callable  # (global world indices, group index) -> World batch built for that group
-    num_steps: int  # static horizon: every configuration runs to its own t_max at its own dt
-    families: list  # the worlds.Family of each group (None for a world file)
-
-    @property
-    def num_worlds(self) -> int:
-        return len(self.world_ids)
-
-    def group_params(self, g: int):
-        return self.configs[self.groups[g][0]].params
-
-
 def _assignments(texts, flag: str) -> dict[str, str]:
     """KEY=VALUE texts as a dict; a key given twice is an error (the last one would silently win)."""
     out = {}
@@ -160,11 +135,12 @@ def _assignments(texts, flag: str) -> dict[str, str]:
     return out
 
 
-def _configure(args) -> Plan:
-    """Validate every flag and input; returns what the run needs. Nothing is written here."""
-    from orbital_jax import Params, stack_worlds, worlds
-    from orbital_jax.survey import MODES, horizon, make_configs, slicer, world_groups
-    from orbital_jax.worldfile import build, check_params, parse, read, world_ids
+def _configure(args):
+    """Validate every flag and input; returns the campaign.Plan the run needs. Nothing is written here."""
+    from orbital_jax import Params, worlds
+    from orbital_jax.campaign import make_plan
+    from orbital_jax.survey import MODES
+    from orbital_jax.worldfile import check_params, parse, read
 
     given = [f"--{k}" for k in RANDOM_WORLD_DEFAULTS if getattr(args, k) is not None]
     given += [flag for flag in ("--family-param", "--family-sweep") if getattr(args, flag[2:].replace("-", "_"))]
@@ -200,7 +176,6 @@ def _configure(args) -> Plan:
     if args.worlds_file:
         overrides, raw_worlds = parse(read(args.worlds_file), source=args.worlds_file)
         base = check_params(base.replace(**overrides), where=args.worlds_file)
-        ids = world_ids(raw_worlds)
     overrides = _assignments(args.param, "--param")
     for key in overrides:
         setters = [m for m in modes if key in MODES.get(m, {})]
@@ -213,39 +188,36 @@ def _configure(args) -> Plan:
     points = _family_points(args, set(overrides) | set(sweep))
     if "robot_radius" in args.family_fixed:  # the run's robot: every output that records the run sees it
         base = check_params(base.replace(robot_radius=args.family_fixed["robot_radius"]), where="--family-param")
-    configs, groups, families = [], [], []
-    for point, robot in points:  # every family point: its modes × sweep grid, on its own worlds
-        first = len(configs)
-        configs += [dataclasses.replace(c, sweep=tuple(point.items()) + c.sweep)
-                    for c in make_configs(base if robot is None else base.replace(robot_radius=robot), modes, sweep)]
-        for group in world_groups(configs[first:]):
-            groups.append([first + c for c in group])
-            families.append(None if args.worlds_file else _make_family(args, point))
-    names = [c.name for c in configs]
-    if len(set(names)) < len(names):
-        raise UsageError("--sweep values that print alike: give them with fewer digits")
-    for config in configs:
-        check_params(config.params, where=config.name)
-    if args.worlds_file:  # each group's worlds built (and checked) with its own params, before any work
-        batches = [stack_worlds(build(raw_worlds, configs[g[0]].params, args.seed)) for g in groups]
-
-        def world_chunk(indices, g):
-            return slicer(batches[g])(indices)
+    if args.worlds_file:
+        plan = make_plan(base, modes, sweep, [({}, None, None)], args.seed, worlds_file=args.worlds_file,
+                         raw_worlds=raw_worlds)
     else:
-        ids = np.arange(args.worlds)
-        slots = max(f.slots for f in families)  # one shape for every point: one compiled program
-
-        def world_chunk(indices, g):
-            batch = worlds.generate(args.seed, indices, families[g], params=configs[groups[g][0]].params)
-            return _pad_slots(batch, slots)
-
-    moving = (any(b.motion is not None for b in batches) if args.worlds_file
-              else any(f.obstacle_speed > 0 for f in families))
-    if moving and args.oracle:  # the oracle's shortest path is through standing obstacles
+        plan = make_plan(base, modes, sweep, [(p, robot, _make_family(args, p)) for p, robot in points], args.seed,
+                         num_worlds=args.worlds)
+    if plan.moving and args.oracle:  # the oracle's shortest path is through standing obstacles
         print("orbital-survey: note: obstacles move: the shortest-path oracle (passable, shortest_path, SPL) "
               "assumes standing obstacles and is skipped", file=sys.stderr)
         args.oracle = False
-    return Plan(base, configs, groups, ids, world_chunk, horizon(configs), families)
+    return plan
+
+
+def _options(args):
+    """The campaign.Options of the flags."""
+    from orbital_jax.campaign import Options
+
+    return Options(chunk=args.chunk, slots=args.slots, min_slots=args.min_slots, devices=args.devices,
+                   dtype=np.float64 if args.x64 else np.float32, oracle=args.oracle,
+                   progress=not args.no_progress)
+
+
+def _worlds_block(args, plan) -> dict:
+    """summary.json's description of the worlds: the family and its parameters, or the world file."""
+    random_worlds = not args.worlds_file
+    return {"family": args.family if random_worlds else None, "worlds_file": args.worlds_file,
+            "worlds": plan.num_worlds, "obstacles": int(args.family_fixed.get("obstacles", args.obstacles))
+            if random_worlds and "obstacles" not in args.family_grid else None,
+            "family_params": args.family_fixed if random_worlds else None,
+            "family_sweep": args.family_grid if random_worlds else None}
 
 
 def _family_values(text: str, flag: str, key: str) -> list[float]:
@@ -305,44 +277,6 @@ def _check_family_point(args, values: dict) -> None:
         raise UsageError(f"family {args.family}: {error}") from None
 
 
-def _pad_slots(batch, slots: int):
-    """A World batch with its obstacle slots padded (invalid) to `slots`."""
-    import jax
-
-    extra = slots - batch.obstacles.shape[1]
-    if extra == 0:
-        return batch
-    motion = batch.motion
-    if motion is not None:
-        motion = dataclasses.replace(motion, velocity=np.pad(np.asarray(motion.velocity), ((0, 0), (0, extra), (0, 0))))
-    return dataclasses.replace(jax.tree.map(np.asarray, batch),
-                               obstacles=np.pad(np.asarray(batch.obstacles), ((0, 0), (0, extra), (0, 0))),
-                               valid=np.pad(np.asarray(batch.valid), ((0, 0), (0, extra))), motion=motion)
-
-
-def _warn_about_ends(plan: Plan, args) -> None:
-    """One warning line per world of a world file whose start or target lies inside a circle of
-    influence (the families never draw such worlds): the orbital controller may then circle for ever."""
-    from orbital_jax.worldfile import ends_in_influence
-
-    if not args.worlds_file:
-        return
-    for g in range(len(plan.groups)):
-        batch = plan.world_chunk(np.arange(plan.num_worlds), g)
-        for i, world_id in enumerate(plan.world_ids):
-            reasons = ends_in_influence(_world_at(batch, i), plan.group_params(g))
-            if reasons:
-                print(f"orbital-survey: warning: world {world_id}: {'; '.join(reasons)}: avoidance may never "
-                      "end there (docs/reference.md)", file=sys.stderr)
-
-
-def _world_at(batch, i):
-    """World i of a batch, as numpy arrays."""
-    import jax
-
-    return jax.tree.map(lambda a: np.asarray(a)[i], batch)
-
-
 def _pair(text: str, modes: list[str]) -> tuple[str, str]:
     """The (A, B) of `--pair A:B`, both modes of the run and different."""
     a, colon, b = text.partition(":")
@@ -357,224 +291,6 @@ def _pair(text: str, modes: list[str]) -> tuple[str, str]:
     return a, b
 
 
-def _summary(plan: Plan, results, fig11_gain, args, wall) -> dict:
-    import jax
-
-    from orbital_jax.report import config_summaries, paired_summaries
-    from orbital_jax.worldfile import params_to_json
-
-    summary = {"configs": config_summaries(plan.configs, results, plan.groups, plan.families),
-               "paired": paired_summaries(plan.configs, results, args.pairs, args.seed)}
-    summary.update(
-        fig11_gain=fig11_gain,
-        run={
-            "family": None if args.worlds_file else args.family,
-            "worlds_file": args.worlds_file,
-            "worlds": plan.num_worlds,
-            "obstacles": None if args.worlds_file or "obstacles" in args.family_grid else
-            int(args.family_fixed.get("obstacles", args.obstacles)),
-            "family_params": None if args.worlds_file else args.family_fixed,
-            "family_sweep": None if args.worlds_file else args.family_grid,
-            "seed": args.seed,
-            "dtype": "float64" if args.x64 else "float32",
-            "chunk": args.chunk,
-            "slots": args.slots,
-            "min_slots": args.min_slots,
-            "devices": args.devices,
-            "params": params_to_json(plan.base),
-            "horizon_steps": plan.num_steps,
-            "jax_version": jax.__version__,
-            "device": str(jax.devices()[0].device_kind),
-            "backend": jax.default_backend(),
-            "python": platform.python_version(),
-            "wall_time_s": wall,
-        },
-    )
-    return summary
-
-
-def _failures(plan: Plan, results):
-    """The failed worlds as world-file entries (with their ids), built 1024 at a time as they are written
-    (at 10^6 worlds about 300 000 fail: the file is streamed, not held in memory). A sweep over a world
-    parameter builds each point's worlds with its own value: a world is written once, as built for the
-    first group of configurations in which it failed."""
-    from orbital_jax.noise import resolve
-    from orbital_jax.stats import failure_type
-    from orbital_jax.survey import stack_params
-    from orbital_jax.worldfile import world_to_json
-
-    # Noisy runs replay only with their worlds' noise keys: failures.json then carries them.
-    noisy = resolve(stack_params(plan.configs, np.float64)).drawn
-    bad = results["collided"] | ~results["reached"]
-    first = np.full(plan.num_worlds, len(plan.groups))
-    for g in reversed(range(len(plan.groups))):
-        first[bad[plan.groups[g]].any(axis=0)] = g
-    for g in range(len(plan.groups)):
-        positions = np.flatnonzero(first == g)
-        for start in range(0, positions.size, 1024):
-            part = positions[start:start + 1024]
-            batch = plan.world_chunk(part, g)
-            for j, i in enumerate(part):
-                meta = {"failures": {
-                    cfg.name: failure_type(results["reached"][c, i], results["collided"][c, i],
-                                           results["switches"][c, i])
-                    for c, cfg in enumerate(plan.configs) if bad[c, i]}}
-                yield world_to_json(_world_at(batch, j), meta, id=plan.world_ids[i], with_key=noisy)
-
-
-def _fig11_gain(plan: Plan, args, dtype):
-    """Orbital vs reactive on the fig. 11 world. With the same chunk, slots and devices as the survey
-    (the padding of a chunk is not run), the default run reuses the survey's compiled program."""
-    from orbital_jax import scenarios, stack_worlds
-    from orbital_jax.survey import make_configs, run, slicer
-
-    from orbital_jax.worlds import FAMILY_PARAMS
-
-    # the fig. 11 world and the base params do not change along a sweep of the obstacle family alone
-    modes = [c.mode for c in plan.configs if all(k in FAMILY_PARAMS for k, _ in c.sweep)]
-    if not {"orbital", "reactive"} <= set(modes):
-        return None
-    pair = make_configs(plan.base, ["orbital", "reactive"])
-    world = stack_worlds([scenarios.fig11(plan.base)])
-    r = run(slicer(world), 1, pair, plan.num_steps, chunk=args.chunk, dtype=dtype, progress=False,
-            slots=args.slots, min_slots=args.min_slots, devices=args.devices)
-    if not r["reached"].all():
-        return None
-    return float(1 - r["time_to_target"][0, 0] / r["time_to_target"][1, 0])
-
-
-def _run_groups(plan: Plan, indices: np.ndarray, args, dtype, progress: bool, load: dict, checkpoint) -> dict:
-    """Every configuration on the worlds `indices` (global), each world group on the worlds built for it,
-    chunk by chunk: a chunk finished by an interrupted run is read back from `checkpoint`, the others are
-    computed and saved there as they finish. The results in configuration order, (configs, worlds)."""
-    from tqdm.auto import tqdm
-
-    from orbital_jax.survey import run
-
-    table, resumed, chunks = {}, 0, 0
-    bar = tqdm(total=len(indices) * len(plan.groups), unit="world", disable=not progress, desc="survey")
-    for g, members in enumerate(plan.groups):
-        for start in range(0, len(indices), args.chunk):
-            piece = indices[start:start + args.chunk]
-            stored = checkpoint.load(g, int(piece[0]), len(piece))
-            if stored is None:
-                stats = {}
-                part = run(lambda idx, g=g, piece=piece: plan.world_chunk(piece[idx], g), len(piece),
-                           [plan.configs[c] for c in members], plan.num_steps, chunk=args.chunk, dtype=dtype,
-                           progress=False, slots=args.slots, min_slots=args.min_slots, devices=args.devices,
-                           stats=stats)
-                if args.oracle:
-                    part |= _oracle(plan, piece, g, args.chunk, False, len(members))
-                load["compile_s"] = load.get("compile_s", 0.0) + stats.pop("compile_s", 0.0)
-                checkpoint.save(g, int(piece[0]), len(piece), part, stats)
-            else:
-                part, stats = stored
-                resumed += 1
-            chunks += 1
-            for key, value in stats.items():
-                load[key] = load.get(key, 0) + value
-            for name, rows in part.items():
-                column = table.setdefault(name, np.zeros((len(plan.configs), len(indices)), rows.dtype))
-                column[members, start:start + len(piece)] = rows
-            bar.update(len(piece))
-    bar.close()
-    if resumed:
-        print(f"orbital-survey: resumed: {resumed} of {chunks} chunks read back from the interrupted run"
-              f"{f' (process {checkpoint.rank})' if checkpoint.rank else ''}", file=sys.stderr)
-    return table
-
-
-def _check_resume(plan: Plan, args, cores) -> None:
-    """--resume: the interrupted run in --out must be this configuration's (as run by `cores` local
-    processes, when --processes starts them)."""
-    from orbital_jax.checkpoint import Checkpoint
-
-    run = fingerprint(plan, args, np.float64 if args.x64 else np.float32)
-    if cores:
-        run["processes"] = len(cores)
-    Checkpoint(args.out, run).check()
-
-
-def fingerprint(plan: Plan, args, dtype) -> dict:
-    """What makes a run's results what they are (`checkpoint`): a resume must match it."""
-    import hashlib
-
-    import jax
-
-    from orbital_jax.worldfile import params_to_json
-
-    text = None
-    if args.worlds_file:
-        with open(args.worlds_file, "rb") as handle:
-            text = hashlib.sha256(handle.read()).hexdigest()
-    return {"seed": args.seed, "worlds": plan.num_worlds, "worlds_file": text,
-            "families": [repr(f) for f in plan.families], "configs": [c.name for c in plan.configs],
-            "params": [params_to_json(c.params) for c in plan.configs], "horizon_steps": plan.num_steps,
-            "dtype": np.dtype(dtype).name, "chunk": args.chunk, "processes": jax.process_count(),
-            "jax_version": jax.__version__, "backend": jax.default_backend(),
-            "oracle": args.oracle,
-            "world_ids": hashlib.sha256(np.asarray(plan.world_ids, np.int64).tobytes()).hexdigest()}
-
-
-def _oracle(plan: Plan, indices: np.ndarray, g: int, chunk: int, progress: bool, rows: int) -> dict:
-    """Whether each world of group g has a collision-free path for its robot, and its length (orbital_jax.
-    oracle, exact), as `rows` equal rows (one per configuration of the group)."""
-    from tqdm.auto import tqdm
-
-    from orbital_jax.oracle import shortest_paths
-
-    robot = float(plan.group_params(g).robot_radius)
-    passable, length = [], []
-    for first in tqdm(range(0, len(indices), chunk), desc="shortest paths", disable=not progress):
-        ok, ell = shortest_paths(plan.world_chunk(indices[first:first + chunk], g), robot)
-        passable.append(ok)
-        length.append(ell)
-    return {"passable": np.tile(np.concatenate(passable), (rows, 1)),
-            "shortest_path": np.tile(np.concatenate(length), (rows, 1))}
-
-
-def _run_share(plan: Plan, args, dtype):
-    """This process's share of the worlds (a contiguous block of global indices), gathered from every
-    process into the full (configs, worlds) table, and the slot statistics summed over processes; and the
-    run's `checkpoint` (its finished chunks on disk)."""
-    import jax
-    from jax.experimental import multihost_utils
-
-    from orbital_jax.survey import empty_results
-
-    from orbital_jax.checkpoint import Checkpoint
-    from orbital_jax.parallel import world_share
-
-    count, rank = jax.process_count(), jax.process_index()
-    mine = world_share(plan.num_worlds, count, rank)
-    load = {}
-    checkpoint = Checkpoint(args.out, fingerprint(plan, args, dtype), rank)
-    if rank == 0:
-        checkpoint.start(args.resume)
-    if count > 1:  # process 0 has cleared or checked the partial results before the others read them
-        multihost_utils.sync_global_devices("orbital-survey checkpoint")
-    if rank != 0:
-        checkpoint.start(args.resume)
-    if len(mine):
-        results = _run_groups(plan, mine, args, dtype, not args.no_progress and rank == 0, load, checkpoint)
-    else:  # fewer worlds than processes: this one gathers empty columns of the same types
-        results = empty_results(plan.world_chunk(np.arange(1), 0), plan.configs, dtype)
-        if args.oracle:
-            results |= {"passable": np.zeros((len(plan.configs), 0), bool),
-                        "shortest_path": np.zeros((len(plan.configs), 0), np.float64)}
-    if count == 1:
-        return results, load, checkpoint
-    share = -(-plan.num_worlds // count)
-    padded = {k: np.zeros((len(plan.configs), share), v.dtype) for k, v in results.items()}
-    for k in padded:
-        padded[k][:, : len(mine)] = results[k]
-    gathered = multihost_utils.process_allgather(padded)
-    merged = {k: np.concatenate(list(v), axis=1)[:, :plan.num_worlds] for k, v in gathered.items()}
-    totals = multihost_utils.process_allgather(np.array([load.get("live_steps", 0), load.get("slot_steps", 0)]))
-    return merged, {"live_steps": int(totals[:, 0].sum()), "slot_steps": int(totals[:, 1].sum()),
-                    "compile_s": load.get("compile_s", 0.0)}, checkpoint
-
-
 def _check_process_flags(args) -> None:
     """Flags that cannot go with --processes (checked before anything else)."""
     if args.processes < 1:
@@ -585,77 +301,24 @@ def _check_process_flags(args) -> None:
         raise UsageError("--processes runs one device per process: leave --devices out")
 
 
-def _params_line(plan: Plan) -> str:
-    """The effective base params for the terminal: every field (those the modes set left out), `*` on
-    those that differ from the defaults; swept fields named."""
-    from orbital_jax import Params
-    from orbital_jax.survey import MODES
-    from orbital_jax.worldfile import params_to_json
-
-    mode_set = {k for c in plan.configs for k in MODES[c.mode]}
-    swept = [k for k, _ in plan.configs[0].sweep]
-    default = params_to_json(Params())
-    shown = lambda v: str(v).lower() if isinstance(v, bool) else "inf" if v is None else f"{v:g}"  # noqa: E731
-    cells = [f"{k}={shown(v)}{'*' if v != default[k] else ''}"
-             for k, v in params_to_json(plan.base).items() if k not in mode_set and k not in swept]
-    return ("params (* not the default): " + " ".join(cells)
-            + (f"; swept: {', '.join(swept)}" if swept else ""))
-
-
-def _strict_json(value):
-    """`value` with its infinite or NaN numbers as the strings "inf", "-inf", "nan" (strict JSON has no
-    such numbers, and the default family's overlap bound is infinite)."""
-    if isinstance(value, dict):
-        return {k: _strict_json(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_strict_json(v) for v in value]
-    if isinstance(value, float) and not math.isfinite(value):
-        return str(value)
-    return value
-
-
-def _remove_stale(out: str, written: list[str]) -> None:
-    """Remove the survey outputs of an earlier run in `out` that this run did not write (the plots of a
-    run with --plots, rerun without it), so that the folder describes one run."""
-    from orbital_jax.plotting import SURVEY_FILES
-
-    kept = {os.path.abspath(p) for p in written}
-    for name in OUTPUTS + SURVEY_FILES:
-        path = os.path.abspath(os.path.join(out, name))
-        if path not in kept and os.path.isfile(path):
-            os.unlink(path)
-
-
-def _survey(args, plan: Plan) -> int:
+def _survey(args, plan) -> int:
     """Run the checked survey, write its outputs and print its table; the exit status."""
     import jax
 
-    from orbital_jax import report
-    from orbital_jax.worldfile import iter_dumps
+    from orbital_jax import campaign, report
 
-    dtype = np.float64 if args.x64 else np.float32
+    options = _options(args)
     started = time.perf_counter()
-    results, load, checkpoint = _run_share(plan, args, dtype)
+    results, load, checkpoint = campaign.run_plan(plan, options, args.out, args.resume)
     wall = time.perf_counter() - started
     if jax.process_index() != 0:
         return 0  # process 0 writes the merged outputs
-    fig11 = None if args.worlds_file else _fig11_gain(plan, args, dtype)
-    summary = _summary(plan, results, fig11, args, wall)
-    summary["run"]["live_fraction"] = load["live_steps"] / max(load["slot_steps"], 1)
-    summary["run"]["compile_s"] = load.get("compile_s", 0.0)  # this process's (process 0's)
-    summary["run"]["processes"] = jax.process_count()
-    written = [os.path.join(args.out, name) for name in OUTPUTS]
-    report.write_atomic(written[0], report.runs_rows(plan.configs, results, plan.world_ids))
-    report.write_atomic(written[1], json.dumps(_strict_json(summary), indent=1, allow_nan=False))
-    report.write_atomic(written[2], iter_dumps(plan.base, _failures(plan, results)))
-    if args.plots:
-        from orbital_jax import plotting
-
-        written += plotting.survey_plots(args.out)
-    _remove_stale(args.out, written)
+    summary = report.survey_summary(plan, options, results, args.pairs, _worlds_block(args, plan),
+                                    campaign.fig11_gain(plan, options), wall, load)
+    written = report.write_survey(args.out, plan, results, summary, args.plots)
     checkpoint.finish()  # the outputs are whole: the finished chunks are no longer needed
     print(report.summary_table(summary))
-    print(_params_line(plan))
+    print(report.params_line(plan))
     print(f"{plan.num_worlds} worlds × {len(plan.configs)} configs in {wall:.1f} s (compiling "
           f"{summary['run']['compile_s']:.1f} s of it); outputs in {args.out}/")
     if args.compare:
@@ -701,7 +364,10 @@ def main(argv=None) -> int:
             check_out_dir(args.out, "--out")
             cores = parallel.local_cores(args.processes) if args.processes > 1 else None
             if args.resume:  # a resume of another configuration: refused before any work
-                _check_resume(plan, args, cores)
+                from orbital_jax.campaign import fingerprint
+                from orbital_jax.checkpoint import Checkpoint
+
+                Checkpoint(args.out, fingerprint(plan, _options(args), cores and len(cores))).check()
         except (WorldFileError, ValueError) as error:
             raise UsageError(str(error)) from None
     except (UsageError, ValueError) as error:
@@ -714,8 +380,15 @@ def main(argv=None) -> int:
         if cores:  # every input checked here once: the children will not fail on it
             return parallel.run_local_processes("experiments.survey", argv, cores)
         if args.pin_core is None and args.process_id == 0:
-            _warn_about_ends(plan, args)
+            from orbital_jax.campaign import end_warnings
+
+            for line in end_warnings(plan):
+                print(f"orbital-survey: warning: {line}", file=sys.stderr)
         return _survey(args, plan)
+    except OSError as error:  # disk full, a lost permission: the outputs are whole or not written
+        print(f"orbital-survey: error: {error}; rerun with --resume to continue from the chunks kept on disk",
+              file=sys.stderr)
+        return 1
     except KeyboardInterrupt:  # the outputs are written whole or not at all (report.write_atomic)
         print("orbital-survey: interrupted; the outputs in --out are those of the last finished run; rerun "
               "with --resume to continue from the chunks this one finished", file=sys.stderr)

@@ -18,7 +18,7 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
-from .plotting import AVOIDANCE_COLOUR, Run, _finish_axes, _influence_radius, plot_world, world_limits
+from .plotting import AVOIDANCE_COLOUR, Run, finish_axes, influence_radii, plot_world, world_limits
 
 MAX_FRAMES = 200  # a longer run is drawn every k-th period
 
@@ -47,8 +47,8 @@ def animate(runs: Sequence[Run], titles: Sequence[str], path: str, fps: float = 
         discs = [(ax.add_patch(Circle(row[:2], row[2], facecolor="0.45", edgecolor="0.15", lw=0.8, zorder=2)),
                   ax.add_patch(Circle(row[:2], ri, fill=False, edgecolor="0.35", ls=(0, (4, 3)), lw=0.8, zorder=1)))
                  for row, ri in zip(np.asarray(run.world.obstacles)[valid],
-                                    np.asarray(_influence_radius(run.world, run.params))[valid])] if moving else []
-        _finish_axes(ax, *world_limits(run.world, run.params, [run.path()], pad=0.4))
+                                    np.asarray(influence_radii(run.world, run.params))[valid])] if moving else []
+        finish_axes(ax, *world_limits(run.world, run.params, [run.path()], pad=0.4))
         radius = float(run.params.robot_radius)
         panels.append(dict(
             run=run, pose=pose, title=title, ax=ax, discs=discs, valid=valid,

@@ -125,8 +125,14 @@ class Checkpoint:
         arrays |= {f"s:{k}": np.asarray(v, np.int64) for k, v in stats.items()}
         _fsync_write(os.path.join(self.folder, name), lambda h: np.savez(h, **arrays))
         line = json.dumps({"group": group, "first": first, "count": count, "file": name}) + "\n"
-        with open(os.path.join(self.folder, f"done-{self.rank}.jsonl"), "a", encoding="utf-8") as handle:
-            handle.write(line)
+        done = os.path.join(self.folder, f"done-{self.rank}.jsonl")
+        with open(done, "a+b") as handle:
+            handle.seek(0, os.SEEK_END)
+            if handle.tell():  # a line cut short by a crash is ended first, so that it spoils only itself
+                handle.seek(-1, os.SEEK_END)
+                if handle.read(1) != b"\n":
+                    line = "\n" + line
+            handle.write(line.encode())
             handle.flush()
             os.fsync(handle.fileno())
         self.saved += 1

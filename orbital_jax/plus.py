@@ -26,7 +26,7 @@ import jax.numpy as jnp
 
 from . import selection, trig
 from .control import CLOCKWISE, COUNTER_CLOCKWISE
-from .safe import safe_divide, safe_hypot
+from .safe import safe_hypot
 from .types import Geometry, Params, World
 
 

@@ -1,12 +1,14 @@
-"""Survey outputs: the per-run table (runs.csv), the per-configuration and paired parts of summary.json,
-atomic file writing, the terminal summary table, and the comparison of a run against a baseline table
-(regression checks)."""
+"""Survey outputs: the per-run table (runs.csv), summary.json, failures.json, atomic file writing, the
+terminal summary table, the comparison of a run against a baseline table (regression checks), and
+reading a survey folder back (`load_survey`)."""
 
 from __future__ import annotations
 
 import csv
 import dataclasses
 import io
+import json
+import math
 import os
 import tempfile
 from typing import Sequence
@@ -21,6 +23,9 @@ NUMBER_COLUMNS = ("time_to_target", "collision_time", "path_length", "min_cleara
                   "time_avoiding", "final_distance", "abs_w", "abs_dw", "penetration", "steps")
 # The passability oracle's columns (orbital_jax.oracle), written when a run computed them.
 ORACLE_COLUMNS = ("passable", "shortest_path")
+SURVEY_OUTPUTS = ("runs.csv", "summary.json", "failures.json")
+# The survey plots (`survey_plots`), written into the folder with --plots.
+SURVEY_FILES = ("survey_time_to_target.png", "survey_gain.png", "survey_outcomes.png", "survey_failures.png")
 # Paper figures (§VI): every run reaches the target; orbital is 6 % faster on average, 8 % on fig. 11.
 PAPER = {"success_rate": 1.0, "mean_gain": 0.06, "fig11_gain": 0.08}
 
@@ -73,16 +78,105 @@ def paired_summaries(configs: Sequence[Config], results: dict, pairs, seed: int)
     return out
 
 
-def _cell(name: str, value) -> str:
-    if name in OUTCOME_COLUMNS or name == "passable":
-        return str(int(value))
-    if name == "shortest_path" and not np.isfinite(value):
-        return ""  # no collision-free path
-    if name in ("switches", "steps"):
-        return str(int(value))
-    if name in ("time_to_target", "collision_time") and np.isnan(value):
-        return ""  # the event did not happen
-    return f"{float(value):.6g}"
+def survey_summary(plan, options, results: dict, pairs, worlds: dict, fig11_gain, wall: float,
+                   load: dict) -> dict:
+    """summary.json of a survey run (`campaign`): every configuration's statistics, the paired gains
+    (`pairs` given, or `default_pairs`), the fig. 11 gain, and the run: `worlds` (family or world file,
+    counts, family parameters), seed, precision, layout, base params, platform, wall time, the live
+    fraction of the computed slot-steps and the seconds spent compiling (`load`)."""
+    import platform
+
+    import jax
+
+    from .worldfile import params_to_json
+
+    return {"configs": config_summaries(plan.configs, results, plan.groups, plan.families),
+            "paired": paired_summaries(plan.configs, results, pairs, plan.seed),
+            "fig11_gain": fig11_gain,
+            "run": {
+                **worlds,
+                "seed": plan.seed,
+                "dtype": np.dtype(options.dtype).name,
+                "chunk": options.chunk,
+                "slots": options.slots,
+                "min_slots": options.min_slots,
+                "devices": options.devices,
+                "params": params_to_json(plan.base),
+                "horizon_steps": plan.num_steps,
+                "jax_version": jax.__version__,
+                "device": str(jax.devices()[0].device_kind),
+                "backend": jax.default_backend(),
+                "python": platform.python_version(),
+                "wall_time_s": wall,
+                "live_fraction": load["live_steps"] / max(load["slot_steps"], 1),
+                "compile_s": load.get("compile_s", 0.0),  # this process's (process 0's)
+                "processes": jax.process_count(),
+            }}
+
+
+def strict_json(value):
+    """`value` with its infinite or NaN numbers as the strings "inf", "-inf", "nan" (strict JSON has no
+    such numbers, and the default family's overlap bound is infinite)."""
+    if isinstance(value, dict):
+        return {k: strict_json(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [strict_json(v) for v in value]
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    return value
+
+
+def params_line(plan) -> str:
+    """The effective base params of a plan for the terminal: every field (those the modes set left out),
+    `*` on those that differ from the defaults; swept fields named."""
+    from .survey import MODES
+    from .types import Params
+    from .worldfile import params_to_json
+
+    mode_set = {k for c in plan.configs for k in MODES[c.mode]}
+    swept = [k for k, _ in plan.configs[0].sweep]
+    default = params_to_json(Params())
+    shown = lambda v: str(v).lower() if isinstance(v, bool) else "inf" if v is None else f"{v:g}"  # noqa: E731
+    cells = [f"{k}={shown(v)}{'*' if v != default[k] else ''}"
+             for k, v in params_to_json(plan.base).items() if k not in mode_set and k not in swept]
+    return ("params (* not the default): " + " ".join(cells)
+            + (f"; swept: {', '.join(swept)}" if swept else ""))
+
+
+def write_survey(out: str, plan, results: dict, summary: dict, plots: bool = False) -> list[str]:
+    """Write a survey's runs.csv, summary.json and failures.json (each whole or not at all), and its
+    plots when asked; remove the outputs of an earlier run in `out` that this one did not write (the plots
+    of a run with plots, rerun without), so that the folder describes one run. Returns the paths."""
+    from .campaign import failure_entries
+    from .worldfile import iter_dumps
+
+    written = [os.path.join(out, name) for name in SURVEY_OUTPUTS]
+    write_atomic(written[0], runs_rows(plan.configs, results, plan.world_ids))
+    write_atomic(written[1], json.dumps(strict_json(summary), indent=1, allow_nan=False))
+    write_atomic(written[2], iter_dumps(plan.base, failure_entries(plan, results)))
+    if plots:
+        from .survey_plots import survey_plots
+
+        written += survey_plots(out)
+    kept = {os.path.abspath(p) for p in written}
+    for name in SURVEY_OUTPUTS + SURVEY_FILES:
+        path = os.path.abspath(os.path.join(out, name))
+        if path not in kept and os.path.isfile(path):
+            os.unlink(path)
+    return written
+
+
+def _cells(name: str, column: np.ndarray) -> list[str]:
+    """The runs.csv cells of one result column (one configuration's worlds), formatted column-wise: a
+    million-world table is written in seconds."""
+    if name in OUTCOME_COLUMNS or name in ("passable", "switches", "steps"):
+        return [str(v) for v in column.astype(np.int64).tolist()]
+    values = column.astype(np.float64).tolist()
+    if name == "shortest_path":  # inf: no collision-free path
+        return [f"{v:.6g}" if math.isfinite(v) else "" for v in values]
+    if name in ("time_to_target", "collision_time"):  # NaN: the event did not happen
+        return ["" if v != v else f"{v:.6g}" for v in values]
+    return [f"{v:.6g}" for v in values]
 
 
 def runs_rows(configs: Sequence[Config], results: dict, world_ids: np.ndarray):
@@ -91,11 +185,14 @@ def runs_rows(configs: Sequence[Config], results: dict, world_ids: np.ndarray):
     sweep_keys = [k for k, _ in configs[0].sweep]
     names = OUTCOME_COLUMNS + NUMBER_COLUMNS + tuple(n for n in ORACLE_COLUMNS if n in results)
     yield ["world", "mode", *sweep_keys, *names]
+    ids = [str(int(w)) for w in np.asarray(world_ids).tolist()]
     for c, config in enumerate(configs):
         fixed = [config.mode, *(f"{v:.10g}" for _, v in config.sweep)]
-        columns = [results[n][c] for n in names]
-        for i, world in enumerate(world_ids):
-            yield [str(int(world)), *fixed, *(_cell(n, col[i]) for n, col in zip(names, columns))]
+        for start in range(0, len(ids), 65536):  # column-wise in blocks: bounded memory
+            part = slice(start, start + 65536)
+            columns = [_cells(n, np.asarray(results[n][c][part])) for n in names]
+            for i, world in enumerate(ids[part]):
+                yield [world, *fixed, *(col[i] for col in columns)]
 
 
 def csv_text(rows) -> str:
@@ -240,3 +337,69 @@ def summary_table(summary: dict) -> str:
         lines.append(f"time gain on the fig. 11 world: ours {_pct(summary['fig11_gain'])}; "
                      f"paper {_pct(PAPER['fig11_gain'])}")
     return "\n".join(lines)
+
+
+# ---------------------------------------------------------------------------------------------------------
+# Reading a survey folder back
+
+
+class SurveyDataError(ValueError):
+    """A survey folder that cannot be plotted (missing or malformed summary.json / runs.csv / failures.json)."""
+
+
+@dataclasses.dataclass
+class SurveyData:
+    folder: str
+    summary: dict
+    rows: list[dict]
+    failures: tuple | None  # failures.json parsed: (raw object, Params, [World]), None when absent
+
+
+def load_survey(folder: str) -> SurveyData:
+    """Read and check summary.json and runs.csv (and failures.json when present) of a survey folder."""
+    if not os.path.isdir(folder):
+        raise SurveyDataError(f"{folder}: no such folder")
+    summary_path, runs_path = os.path.join(folder, "summary.json"), os.path.join(folder, "runs.csv")
+    for p in (summary_path, runs_path):
+        if not os.path.isfile(p):
+            raise SurveyDataError(f"{p}: missing (a survey folder holds summary.json and runs.csv)")
+    try:
+        with open(summary_path, encoding="utf-8") as handle:
+            summary = json.load(handle)
+    except (OSError, json.JSONDecodeError) as error:
+        raise SurveyDataError(f"{summary_path}: not readable JSON ({error})") from None
+    if not isinstance(summary, dict) or not isinstance(summary.get("configs"), dict) or not summary["configs"]:
+        raise SurveyDataError(f"{summary_path}: expected an object with a non-empty 'configs' object")
+    for name, s in summary["configs"].items():
+        missing = [k for k in ("success_rate", "collision_rate", "timeout_rate") if k not in s]
+        if missing:
+            raise SurveyDataError(f"{summary_path}: config {name!r} lacks {missing[0]!r}")
+    try:
+        with open(runs_path, newline="", encoding="utf-8") as handle:
+            rows = list(csv.DictReader(handle))
+    except (OSError, csv.Error, UnicodeDecodeError) as error:
+        raise SurveyDataError(f"{runs_path}: not a readable CSV ({error})") from None
+    need = {"world", "mode", "reached", "time_to_target"}
+    if not rows or not need <= set(rows[0]):
+        raise SurveyDataError(f"{runs_path}: expected rows with columns {', '.join(sorted(need))}")
+    failures_path = os.path.join(folder, "failures.json")
+    failures = None
+    if os.path.isfile(failures_path):
+        with open(failures_path, encoding="utf-8") as handle:
+            failures = parse_failures(handle.read(), failures_path)
+    return SurveyData(folder, summary, rows, failures)
+
+
+def parse_failures(text: str, source: str = "failures.json") -> tuple:
+    """(raw object, Params, [World]) of a failures.json text; an empty 'worlds' list is allowed (a survey
+    without failure). Raises SurveyDataError."""
+    from .worldfile import loads
+
+    try:
+        raw = json.loads(text)
+        if isinstance(raw, dict) and raw.get("worlds") == []:
+            return raw, None, []
+        params, worlds = loads(text, source=source)
+    except ValueError as error:  # JSONDecodeError and WorldFileError
+        raise SurveyDataError(str(error) if source in str(error) else f"{source}: {error}") from None
+    return raw, params, worlds

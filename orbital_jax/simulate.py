@@ -26,7 +26,7 @@ import jax.numpy as jnp
 from . import control, motion, noise as noise_model, perception, planners
 from .planners import Sense
 from .metrics import fold_clearance, initial_metrics, outcome, update_metrics
-from .types import Outcome, Params, State, Trajectory, World
+from .types import Params, State, Trajectory, World
 
 
 def planner_for(params: Params, planner=None):

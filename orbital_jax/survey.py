@@ -25,7 +25,7 @@ from tqdm.auto import tqdm
 
 from .metrics import outcome
 from .simulate import finished, init_state, noise_for, planner_for, step
-from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, PLUS_MECHANISMS, Outcome, Params, World, num_steps_for
+from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, PLUS_MECHANISMS, Params, World, num_steps_for
 from .planners import dwa
 
 # Named configurations: Params overrides on top of the run's base params.

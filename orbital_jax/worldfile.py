@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import json
 import math
-import textwrap
 from typing import Any, Iterable, Iterator
 
 import numpy as np
@@ -266,9 +265,28 @@ def iter_dumps(params: Params, worlds: Iterable[dict]) -> Iterator[str]:
     count = 0
     for world in worlds:
         yield opening + "\n" if count == 0 else ",\n"
-        yield textwrap.indent(json.dumps(world, indent=1), "  ")
+        yield "  " + _indented(world, "  ")
         count += 1
     yield head if count == 0 else "\n ]\n}"
+
+
+def _indented(value, pad: str) -> str:
+    """`json.dumps(value, indent=1)` with every line after the first prefixed by `pad`, for the dicts,
+    lists, strings, bools, ints and finite floats of a world entry. json's indented encoder is pure
+    Python; this writes a failures.json of 10^5 worlds several times faster, byte for byte alike."""
+    inner = pad + " "
+    if isinstance(value, dict):
+        if not value:
+            return "{}"
+        items = (f"{inner}{json.dumps(str(k))}: {_indented(v, inner)}" for k, v in value.items())
+        return "{\n" + ",\n".join(items) + f"\n{pad}}}"
+    if isinstance(value, (list, tuple)):
+        if not value:
+            return "[]"
+        return "[\n" + ",\n".join(inner + _indented(v, inner) for v in value) + f"\n{pad}]"
+    if isinstance(value, float) and math.isfinite(value):
+        return float.__repr__(value)
+    return json.dumps(value)
 
 
 def dumps(params: Params, worlds: Iterable[dict]) -> str:

@@ -20,12 +20,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.text import Text  # noqa: E402
 
 from experiments import figures  # noqa: E402
-from orbital_jax import Params, plotting, scenarios  # noqa: E402
+from orbital_jax import Params, plotting, report, scenarios, survey_plots  # noqa: E402
 from outputs import one_error_line  # noqa: E402
 
 EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_worlds.json")
 
-EXPECTED = figures.FIGURE_FILES + plotting.SURVEY_FILES
+EXPECTED = figures.FIGURE_FILES + report.SURVEY_FILES
 
 
 @pytest.fixture(scope="module")
@@ -129,7 +129,7 @@ def _one_failure() -> tuple:
 def test_failure_page_fits_its_figure(failures):
     """The failure page keeps its title, legend and panels inside the figure and apart, even when it has
     no panel (it used to be one panel wide, cutting the title and legend) or a single one."""
-    fig = plotting.failures_figure(_one_failure() if failures == "one" else failures)
+    fig = survey_plots.failures_figure(_one_failure() if failures == "one" else failures)
     problems = _layout_problems(fig)
     assert not problems, problems
     texts = [t.get_text() for t in fig.findobj(Text)]

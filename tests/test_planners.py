@@ -160,11 +160,11 @@ def test_a_grid_is_sized_from_concrete_params_only():
 def test_a_failing_world_is_replayed_by_its_configurations_planner():
     """The survey's failure page replays a failing world with the planner of the configuration that failed
     there: the potential field stays trapped where the orbital planner would pass."""
-    from orbital_jax import plotting
+    from orbital_jax import survey_plots
 
     params = oj.Params(t_max=60.0)
     trap = oj.make_world((0.0, 0.0), (12.0, 0.0), [(6.0, 0.0, 1.0)], num_slots=2)
     raw = {"worlds": [{"id": 3, "meta": {"failures": {"apf": "trapped"}}}]}
-    [(meta, config, kind, run)] = plotting.failing_runs((raw, params, [trap]))
+    [(meta, config, kind, run)] = survey_plots.failing_runs((raw, params, [trap]))
     assert (meta["world"], config, kind) == (3, "apf", "trapped")
     assert bool(run.outcome.timed_out) and not bool(run.outcome.reached)

@@ -73,3 +73,27 @@ def test_a_resume_of_another_configuration_is_one_line(tmp_path):
     assert other.returncode == 2
     lines = other.stderr.strip().splitlines()
     assert len(lines) == 1 and "--resume" in lines[0] and "another seed (0, now 1)" in lines[0]
+
+
+def test_a_done_line_cut_short_by_a_crash_spoils_only_its_own_chunk(tmp_path):
+    """A crash in the middle of appending a done line leaves it unterminated; the next chunk's line starts
+    on a line of its own, so that chunk (and every earlier one) is read back and only the cut one is redone."""
+    import numpy as np
+
+    from orbital_jax.checkpoint import Checkpoint
+
+    run = {"seed": 0}
+    first = Checkpoint(str(tmp_path), run)
+    first.start(resume=False)
+    column = {"steps": np.arange(3)}
+    first.save(0, 0, 3, column, {"live_steps": 3})
+    with open(tmp_path / FOLDER / "done-0.jsonl", "a") as handle:
+        handle.write('{"group": 0, "first": 3, "cou')  # cut short
+    again = Checkpoint(str(tmp_path), run)
+    again.start(resume=True)
+    again.save(0, 6, 3, column, {"live_steps": 3})
+    last = Checkpoint(str(tmp_path), run)
+    last.start(resume=True)
+    assert sorted(last.done) == [(0, 0, 3), (0, 6, 3)]
+    results, stats = last.load(0, 6, 3)
+    assert results["steps"].tolist() == [0, 1, 2] and stats == {"live_steps": 3}

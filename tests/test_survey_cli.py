@@ -11,8 +11,8 @@ import os
 import pytest
 
 from experiments import survey as cli
-from orbital_jax import report, survey
-from orbital_jax.plotting import SURVEY_FILES
+from orbital_jax import campaign, report, survey
+from orbital_jax.report import SURVEY_FILES, SURVEY_OUTPUTS
 
 WORLDS = ["--worlds", "6", "--chunk", "6", "--modes", "orbital", "--no-progress"]
 EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_worlds.json")
@@ -99,7 +99,7 @@ def _rejected_out(capsys, out, expect):
 
 
 def test_an_out_that_is_a_file_is_rejected_before_any_work(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(cli, "_run_share", lambda *a: pytest.fail("the survey ran"))
+    monkeypatch.setattr(campaign, "run_plan", lambda *a: pytest.fail("the survey ran"))
     path = tmp_path / "file"
     path.write_text("keep")
     _rejected_out(capsys, path, "exists and is not a folder")
@@ -108,7 +108,7 @@ def test_an_out_that_is_a_file_is_rejected_before_any_work(tmp_path, capsys, mon
 
 
 def test_an_unwritable_out_is_rejected_before_any_work(tmp_path, capsys, monkeypatch):
-    monkeypatch.setattr(cli, "_run_share", lambda *a: pytest.fail("the survey ran"))
+    monkeypatch.setattr(campaign, "run_plan", lambda *a: pytest.fail("the survey ran"))
     if os.geteuid() == 0:  # root writes into read-only folders: use a filesystem that takes no files
         out = "/proc/orbital-survey-out"
     else:
@@ -123,17 +123,28 @@ def test_an_unwritable_out_is_rejected_before_any_work(tmp_path, capsys, monkeyp
 def test_interrupt_is_one_line_and_keeps_the_earlier_outputs(tmp_path, capsys, monkeypatch):
     out = tmp_path / "out"
     _survey(out)
-    before = {name: (out / name).read_bytes() for name in cli.OUTPUTS}
+    before = {name: (out / name).read_bytes() for name in SURVEY_OUTPUTS}
 
     def interrupted(*args):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(cli, "_run_share", interrupted)
+    monkeypatch.setattr(campaign, "run_plan", interrupted)
     capsys.readouterr()
     status = cli.main(["--out", str(out), *WORLDS, "--seed", "3"])
     err = capsys.readouterr().err.strip()
     assert status == 130 and len(err.splitlines()) == 1 and "interrupted" in err
-    assert {name: (out / name).read_bytes() for name in cli.OUTPUTS} == before
+    assert {name: (out / name).read_bytes() for name in SURVEY_OUTPUTS} == before
+
+
+def test_a_disk_error_during_the_run_is_one_line(tmp_path, capsys, monkeypatch):
+    """Disk full or a lost permission while the chunks are kept on disk: one line, exit status 1."""
+    def full(*args):
+        raise OSError(28, "No space left on device", str(tmp_path / "out" / "chunk.npz"))
+
+    monkeypatch.setattr(campaign, "run_plan", full)
+    status = cli.main(["--out", str(tmp_path / "out"), *WORLDS])
+    err = capsys.readouterr().err.strip()
+    assert status == 1 and len(err.splitlines()) == 1 and "No space left on device" in err and "chunk.npz" in err
 
 
 def test_stale_plots_of_an_earlier_run_are_removed(tmp_path):
@@ -143,7 +154,7 @@ def test_stale_plots_of_an_earlier_run_are_removed(tmp_path):
         (out / name).write_bytes(b"old plot")
     (out / "notes.txt").write_text("mine")
     _survey(out)
-    assert sorted(os.listdir(out)) == sorted(cli.OUTPUTS + ("notes.txt",))
+    assert sorted(os.listdir(out)) == sorted(SURVEY_OUTPUTS + ("notes.txt",))
 
 
 def test_ends_inside_a_circle_of_influence_are_warned_about_by_world_id(tmp_path, capsys):

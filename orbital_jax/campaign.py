@@ -1,0 +1,302 @@
+"""A survey command's run (`orbital-survey`): its plan — every configuration, grouped by the worlds it
+needs, and how to build those worlds chunk by chunk — its fingerprint (what a resume must match), and
+its execution: this process's share of the worlds, chunk by chunk, each finished chunk kept on disk
+(`checkpoint`) and an interrupted run's read back, then gathered from every process.
+
+Bad input is a ValueError; the command turns it into one error line.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import sys
+from typing import Callable, Sequence
+
+import jax
+import numpy as np
+
+from .types import Params, World
+
+
+@dataclasses.dataclass(frozen=True)
+class Options:
+    """How a plan runs: the compiled chunk (worlds per chunk, slots per device halved down to
+    `min_slots`, devices), the precision, whether the shortest-path oracle runs, a progress bar."""
+
+    chunk: int = 1024
+    slots: int = 256
+    min_slots: int = 128
+    devices: int = 1
+    dtype: type = np.float32
+    oracle: bool = True
+    progress: bool = True
+
+
+@dataclasses.dataclass(frozen=True)
+class Plan:
+    """What a checked command runs: its configurations, grouped by the worlds they need, and the worlds."""
+
+    base: Params  # defaults < world file's params < --param
+    configs: list  # survey.Config, every mode at every sweep point
+    groups: list  # config indices per world group (survey.world_groups)
+    world_ids: np.ndarray  # the id of each world, in runs.csv and failures.json
+    world_chunk: Callable  # (global world indices, group index) -> World batch built for that group
+    num_steps: int  # static horizon: every configuration runs to its own t_max at its own dt
+    families: list  # the worlds.Family of each group (None for a world file)
+    seed: int
+    worlds_file: str | None = None  # its path, or None for random worlds
+    worlds_file_hash: str | None = None  # sha256 of its bytes
+    moving: bool = False  # some obstacles move
+
+    @property
+    def num_worlds(self) -> int:
+        return len(self.world_ids)
+
+    def group_params(self, g: int) -> Params:
+        return self.configs[self.groups[g][0]].params
+
+
+def make_plan(base: Params, modes: Sequence[str], sweep: dict, points: Sequence[tuple], seed: int,
+              num_worlds: int = 0, worlds_file: str | None = None, raw_worlds: list | None = None) -> Plan:
+    """The plan of every mode × `sweep` grid at every family point. `points`: (the point's swept family
+    values, the robot radius it sets or None, its worlds.Family); the worlds are `num_worlds` random ones
+    of each point's family, or the `raw_worlds` parsed from `worlds_file` (its params already in `base`;
+    points then [({}, None, None)]), each group's built with its own params and checked before any work."""
+    from . import stack_worlds, worlds
+    from .survey import horizon, make_configs, slicer, world_groups
+    from .worldfile import build, check_params, world_ids
+
+    configs, groups, families = [], [], []
+    for point, robot, family in points:  # every family point: its modes × sweep grid, on its own worlds
+        first = len(configs)
+        configs += [dataclasses.replace(c, sweep=tuple(point.items()) + c.sweep)
+                    for c in make_configs(base if robot is None else base.replace(robot_radius=robot), modes, sweep)]
+        for group in world_groups(configs[first:]):
+            groups.append([first + c for c in group])
+            families.append(family)
+    names = [c.name for c in configs]
+    if len(set(names)) < len(names):
+        raise ValueError("--sweep values that print alike: give them with fewer digits")
+    for config in configs:
+        check_params(config.params, where=config.name)
+    digest = None
+    if worlds_file:
+        with open(worlds_file, "rb") as handle:
+            digest = hashlib.sha256(handle.read()).hexdigest()
+        ids = world_ids(raw_worlds)
+        batches = [stack_worlds(build(raw_worlds, configs[g[0]].params, seed)) for g in groups]
+        moving = any(b.motion is not None for b in batches)
+
+        def world_chunk(indices, g):
+            return slicer(batches[g])(indices)
+    else:
+        ids = np.arange(num_worlds)
+        slots = max(f.slots for f in families)  # one shape for every point: one compiled program
+        moving = any(f.obstacle_speed > 0 for f in families)
+
+        def world_chunk(indices, g):
+            batch = worlds.generate(seed, indices, families[g], params=configs[groups[g][0]].params)
+            return _pad_slots(batch, slots)
+
+    return Plan(base, configs, groups, ids, world_chunk, horizon(configs), families, seed, worlds_file, digest,
+                moving)
+
+
+def _pad_slots(batch: World, slots: int) -> World:
+    """A World batch with its obstacle slots padded (invalid) to `slots`."""
+    extra = slots - batch.obstacles.shape[1]
+    if extra == 0:
+        return batch
+    motion = batch.motion
+    if motion is not None:
+        motion = dataclasses.replace(motion, velocity=np.pad(np.asarray(motion.velocity), ((0, 0), (0, extra), (0, 0))))
+    return dataclasses.replace(jax.tree.map(np.asarray, batch),
+                               obstacles=np.pad(np.asarray(batch.obstacles), ((0, 0), (0, extra), (0, 0))),
+                               valid=np.pad(np.asarray(batch.valid), ((0, 0), (0, extra))), motion=motion)
+
+
+def world_of(batch: World, i: int) -> World:
+    """World i of a batch, as numpy arrays."""
+    return jax.tree.map(lambda a: np.asarray(a)[i], batch)
+
+
+def end_warnings(plan: Plan) -> list[str]:
+    """One line per world of a world file whose start or target lies inside a circle of influence (the
+    families never draw such worlds): the orbital controller may then circle for ever."""
+    from .worldfile import ends_in_influence
+
+    if not plan.worlds_file:
+        return []
+    lines = []
+    for g in range(len(plan.groups)):
+        batch = plan.world_chunk(np.arange(plan.num_worlds), g)
+        for i, world_id in enumerate(plan.world_ids):
+            reasons = ends_in_influence(world_of(batch, i), plan.group_params(g))
+            if reasons:
+                lines.append(f"world {world_id}: {'; '.join(reasons)}: avoidance may never end there "
+                             "(docs/reference.md)")
+    return lines
+
+
+def fingerprint(plan: Plan, options: Options, processes: int | None = None) -> dict:
+    """What makes a run's results what they are (`checkpoint`): a resume must match it. `processes`:
+    the process count it runs as (default this run's)."""
+    from .worldfile import params_to_json
+
+    return {"seed": plan.seed, "worlds": plan.num_worlds, "worlds_file": plan.worlds_file_hash,
+            "families": [repr(f) for f in plan.families], "configs": [c.name for c in plan.configs],
+            "params": [params_to_json(c.params) for c in plan.configs], "horizon_steps": plan.num_steps,
+            "dtype": np.dtype(options.dtype).name, "chunk": options.chunk,
+            "processes": jax.process_count() if processes is None else processes,
+            "jax_version": jax.__version__, "backend": jax.default_backend(),
+            "oracle": options.oracle,
+            "world_ids": hashlib.sha256(np.asarray(plan.world_ids, np.int64).tobytes()).hexdigest()}
+
+
+def _oracle(plan: Plan, indices: np.ndarray, g: int, chunk: int, rows: int) -> dict:
+    """Whether each world of group g has a collision-free path for its robot, and its length (orbital_jax.
+    oracle, exact), as `rows` equal rows (one per configuration of the group)."""
+    from .oracle import shortest_paths
+
+    robot = float(plan.group_params(g).robot_radius)
+    passable, length = [], []
+    for first in range(0, len(indices), chunk):
+        ok, ell = shortest_paths(plan.world_chunk(indices[first:first + chunk], g), robot)
+        passable.append(ok)
+        length.append(ell)
+    return {"passable": np.tile(np.concatenate(passable), (rows, 1)),
+            "shortest_path": np.tile(np.concatenate(length), (rows, 1))}
+
+
+def _run_groups(plan: Plan, indices: np.ndarray, options: Options, progress: bool, load: dict,
+                checkpoint) -> dict:
+    """Every configuration on the worlds `indices` (global), each world group on the worlds built for it,
+    chunk by chunk: a chunk finished by an interrupted run is read back from `checkpoint`, the others are
+    computed and saved there as they finish. The results in configuration order, (configs, worlds)."""
+    from tqdm.auto import tqdm
+
+    from .survey import run
+
+    table, resumed, chunks = {}, 0, 0
+    bar = tqdm(total=len(indices) * len(plan.groups), unit="world", disable=not progress, desc="survey")
+    for g, members in enumerate(plan.groups):
+        for start in range(0, len(indices), options.chunk):
+            piece = indices[start:start + options.chunk]
+            stored = checkpoint.load(g, int(piece[0]), len(piece))
+            if stored is None:
+                stats = {}
+                part = run(lambda idx, g=g, piece=piece: plan.world_chunk(piece[idx], g), len(piece),
+                           [plan.configs[c] for c in members], plan.num_steps, chunk=options.chunk,
+                           dtype=options.dtype, progress=False, slots=options.slots, min_slots=options.min_slots,
+                           devices=options.devices, stats=stats)
+                if options.oracle:
+                    part |= _oracle(plan, piece, g, options.chunk, len(members))
+                load["compile_s"] = load.get("compile_s", 0.0) + stats.pop("compile_s", 0.0)
+                checkpoint.save(g, int(piece[0]), len(piece), part, stats)
+            else:
+                part, stats = stored
+                resumed += 1
+            chunks += 1
+            for key, value in stats.items():
+                load[key] = load.get(key, 0) + value
+            for name, rows in part.items():
+                column = table.setdefault(name, np.zeros((len(plan.configs), len(indices)), rows.dtype))
+                column[members, start:start + len(piece)] = rows
+            bar.update(len(piece))
+    bar.close()
+    if resumed:
+        print(f"orbital-survey: resumed: {resumed} of {chunks} chunks read back from the interrupted run"
+              f"{f' (process {checkpoint.rank})' if checkpoint.rank else ''}", file=sys.stderr)
+    return table
+
+
+def run_plan(plan: Plan, options: Options, out: str, resume: bool = False):
+    """Run this process's share of the worlds (a contiguous block of global indices) and gather every
+    process's into the full (configs, worlds) table. Finished chunks are kept under `out`
+    (`checkpoint.Checkpoint`); `resume` reads back an interrupted run's. Returns (results, the slot
+    statistics summed over processes and this process's compile seconds, the checkpoint)."""
+    from jax.experimental import multihost_utils
+
+    from .checkpoint import Checkpoint
+    from .parallel import world_share
+    from .survey import empty_results
+
+    count, rank = jax.process_count(), jax.process_index()
+    mine = world_share(plan.num_worlds, count, rank)
+    load = {}
+    checkpoint = Checkpoint(out, fingerprint(plan, options), rank)
+    if rank == 0:
+        checkpoint.start(resume)
+    if count > 1:  # process 0 has cleared or checked the partial results before the others read them
+        multihost_utils.sync_global_devices("orbital-survey checkpoint")
+    if rank != 0:
+        checkpoint.start(resume)
+    if len(mine):
+        results = _run_groups(plan, mine, options, options.progress and rank == 0, load, checkpoint)
+    else:  # fewer worlds than processes: this one gathers empty columns of the same types
+        results = empty_results(plan.world_chunk(np.arange(1), 0), plan.configs, options.dtype)
+        if options.oracle:
+            results |= {"passable": np.zeros((len(plan.configs), 0), bool),
+                        "shortest_path": np.zeros((len(plan.configs), 0), np.float64)}
+    if count == 1:
+        return results, load, checkpoint
+    share = -(-plan.num_worlds // count)
+    padded = {k: np.zeros((len(plan.configs), share), v.dtype) for k, v in results.items()}
+    for k in padded:
+        padded[k][:, : len(mine)] = results[k]
+    gathered = multihost_utils.process_allgather(padded)
+    merged = {k: np.concatenate(list(v), axis=1)[:, :plan.num_worlds] for k, v in gathered.items()}
+    totals = multihost_utils.process_allgather(np.array([load.get("live_steps", 0), load.get("slot_steps", 0)]))
+    return merged, {"live_steps": int(totals[:, 0].sum()), "slot_steps": int(totals[:, 1].sum()),
+                    "compile_s": load.get("compile_s", 0.0)}, checkpoint
+
+
+def fig11_gain(plan: Plan, options: Options) -> float | None:
+    """Orbital vs reactive on the fig. 11 world (1 − T_orbital/T_reactive), None when the plan has not
+    both modes at the base params or one fails there. With the same chunk, slots and devices as the
+    survey (the padding of a chunk is not run), the default run reuses the survey's compiled program."""
+    from . import scenarios, stack_worlds
+    from .survey import make_configs, run, slicer
+    from .worlds import FAMILY_PARAMS
+
+    # the fig. 11 world and the base params do not change along a sweep of the obstacle family alone
+    modes = [c.mode for c in plan.configs if all(k in FAMILY_PARAMS for k, _ in c.sweep)]
+    if plan.worlds_file or not {"orbital", "reactive"} <= set(modes):
+        return None
+    pair = make_configs(plan.base, ["orbital", "reactive"])
+    world = stack_worlds([scenarios.fig11(plan.base)])
+    r = run(slicer(world), 1, pair, plan.num_steps, chunk=options.chunk, dtype=options.dtype, progress=False,
+            slots=options.slots, min_slots=options.min_slots, devices=options.devices)
+    if not r["reached"].all():
+        return None
+    return float(1 - r["time_to_target"][0, 0] / r["time_to_target"][1, 0])
+
+
+def failure_entries(plan: Plan, results: dict):
+    """failures.json's worlds: the failed ones as world-file entries (with their ids), built 1024 at a
+    time as they are written (at 10^6 worlds about 300 000 fail: the file is streamed, not held in
+    memory). A sweep over a world parameter builds each point's worlds with its own value: a world is
+    written once, as built for the first group of configurations in which it failed."""
+    from .noise import resolve
+    from .stats import failure_type
+    from .survey import stack_params
+    from .worldfile import world_to_json
+
+    # Noisy runs replay only with their worlds' noise keys: failures.json then carries them.
+    noisy = resolve(stack_params(plan.configs, np.float64)).drawn
+    bad = results["collided"] | ~results["reached"]
+    first = np.full(plan.num_worlds, len(plan.groups))
+    for g in reversed(range(len(plan.groups))):
+        first[bad[plan.groups[g]].any(axis=0)] = g
+    for g in range(len(plan.groups)):
+        positions = np.flatnonzero(first == g)
+        for start in range(0, positions.size, 1024):
+            part = positions[start:start + 1024]
+            batch = jax.tree.map(np.asarray, plan.world_chunk(part, g))  # from the device once, not per world
+            for j, i in enumerate(part):
+                meta = {"failures": {
+                    cfg.name: failure_type(results["reached"][c, i], results["collided"][c, i],
+                                           results["switches"][c, i])
+                    for c, cfg in enumerate(plan.configs) if bad[c, i]}}
+                yield world_to_json(world_of(batch, j), meta, id=plan.world_ids[i], with_key=noisy)
