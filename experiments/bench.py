@@ -200,6 +200,49 @@ def scaling_child(num_worlds: int, modes, slots, min_slots, chunk) -> dict:
             "reach_rate": float(results["reached"].mean())}
 
 
+def bench_command(sizes: list[int], flags: list[str], repeat: int = 1) -> dict:
+    """The whole `orbital-survey` command (both default modes, paper worlds), at each of `sizes` worlds
+    in a fresh process, timed from start to exit; and its marginal rate between the smallest and largest
+    size: (live world-steps at the largest − at the smallest) / (wall at the largest − at the smallest),
+    what each further world costs, start-up and compilation cancelling out. The programs are loaded from
+    a private persistent cache, warmed by a first untimed run, as a user's second run loads them."""
+    import csv
+    import shutil
+    import tempfile
+
+    cache = tempfile.mkdtemp(prefix="orbital-bench-cache-")
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    env["ORBITAL_JAX_COMPILE_CACHE"] = cache
+
+    def once(worlds: int) -> tuple[float, int]:
+        out = tempfile.mkdtemp(prefix="orbital-bench-survey-")
+        try:
+            started = time.perf_counter()
+            done = subprocess.run([sys.executable, "-m", "experiments.survey", "--worlds", str(worlds), "--out", out,
+                                   "--no-progress", *flags], env=env, capture_output=True, text=True)
+            wall = time.perf_counter() - started
+            if done.returncode:
+                raise RuntimeError(f"orbital-survey {' '.join(flags)} failed: {done.stderr.strip()[-300:]}")
+            with open(os.path.join(out, "runs.csv"), newline="") as handle:
+                return wall, sum(int(row["steps"]) for row in csv.DictReader(handle))
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+
+    try:
+        once(sizes[0])  # compiles into the cache
+        rows = []
+        for n in sizes:
+            runs = [once(n) for _ in range(repeat)]
+            rows.append({"worlds": n, "wall_s": min(w for w, _ in runs), "wall_runs": [w for w, _ in runs],
+                         "live_steps": runs[0][1]})
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+    small, large = rows[0], rows[-1]
+    rate = (large["live_steps"] - small["live_steps"]) / max(large["wall_s"] - small["wall_s"], 1e-9)
+    return {"engine": " ".join(["orbital-survey", *flags]), "flags": flags, "sizes": rows,
+            "marginal_rate": rate}
+
+
 def _table(rows, keys) -> str:
     cells = [[f"{r.get(k, ''):.4g}" if isinstance(r.get(k), float) else str(r.get(k, "")) for k in keys]
              for r in rows]
@@ -284,6 +327,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--processes", type=int, default=0,
                    help="also time the survey as this many processes pinned one per core (default 0: one per "
                         "core when there are several; 1: not)")
+    p.add_argument("--command-rate", default="", metavar="N1,N2",
+                   help="also time the whole survey command at N1 and N2 worlds (a fresh process each), in "
+                        "its default layout, in one process and in one per core, with and without the "
+                        "shortest path oracle, and print its marginal rate beside the best loop's (default "
+                        "none)")
     p.add_argument("--scaling-child", type=int, help=argparse.SUPPRESS)
     p.add_argument("--process-child", type=int, help=argparse.SUPPRESS)
     p.add_argument("--pin-core", type=int, help=argparse.SUPPRESS)
@@ -302,6 +350,9 @@ def main(argv=None) -> int:
             raise UsageError("--worlds, --reference-worlds, --slots, --min-slots, --chunk, --repeat and "
                              "--obstacles must be at least 1")
         sizes, sweep = _counts("--scaling", args.scaling), _counts("--slot-sweep", args.slot_sweep)
+        command_sizes = sorted(set(_counts("--command-rate", args.command_rate)))
+        if args.command_rate and len(command_sizes) != 2:
+            raise UsageError(f"--command-rate {args.command_rate}: expected two different world counts")
         cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
         if not 0 <= args.processes <= cores:
             raise UsageError(f"--processes {args.processes}: must be in [0, {cores}] (the cores available)")
@@ -383,6 +434,15 @@ def main(argv=None) -> int:
             scaling.append(json.loads(done.stdout.strip().splitlines()[-1]))
             print(_table(scaling[-1:], ["worlds", "configs", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))
         report["scaling"] = scaling
+    if command_sizes:
+        layouts = [[], ["--processes", "1"]] + ([["--processes", str(cores)]] if cores > 1 else [])
+        report["command"] = [bench_command(command_sizes, layout + oracle, args.repeat)
+                             for oracle in ([], ["--no-oracle"]) for layout in layouts]
+        for row in report["command"]:
+            row["share_of_best_loop"] = row["marginal_rate"] / best
+        print(f"the whole command, marginal rate between {command_sizes[0]} and {command_sizes[1]} worlds, "
+              f"beside the best loop ({best:.3g} live world-steps/s):")
+        print(_table(report["command"], ["engine", "marginal_rate", "share_of_best_loop"]))
     if args.out:
         from orbital_jax.report import write_atomic
 

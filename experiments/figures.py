@@ -38,6 +38,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--world", type=int, metavar="I", help="the index of the world in --worlds-file (default none)")
     p.add_argument("--modes", default="orbital",
                    help="comma-separated modes of the animation, side by side (default orbital)")
+    p.add_argument("--frames", type=int, default=200, metavar="N",  # animation.MAX_FRAMES
+                   help="at most N frames in the animation: a longer run is drawn every k-th period, and its "
+                        "last (default 200)")
     return p
 
 
@@ -133,6 +136,8 @@ def _animated_scene(args):
         raise UsageError("--worlds-file and --world go together")
     if args.animate and args.worlds_file:
         raise UsageError("--animate NAME or --worlds-file F --world I, not both")
+    if args.frames < 2:
+        raise UsageError(f"--frames must be at least 2, got {args.frames}")
     bad = [m for m in args.modes.split(",") if m not in MODES]
     if bad:
         raise UsageError(f"--modes: unknown mode {bad[0]!r}")
@@ -157,7 +162,7 @@ def animate(args, name: str, world, base) -> str:
     modes = args.modes.split(",")
     runs = plotting.simulate([(world, base.replace(**MODES[m]), planner_of(m)) for m in modes])
     titles = [f"{m}: {plotting.describe(r)}" for m, r in zip(modes, runs)]
-    return animation.animate(runs, titles, os.path.join(args.out, f"animation_{name}.gif"))
+    return animation.animate(runs, titles, os.path.join(args.out, f"animation_{name}.gif"), max_frames=args.frames)
 
 
 def _run_survey(folder: str, worlds: int) -> None:

@@ -98,9 +98,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--coordinator", metavar="HOST:PORT", help="multi-process run: address of process 0")
     p.add_argument("--num-processes", type=int, default=1, help="multi-process run: number of processes")
     p.add_argument("--process-id", type=int, default=0, help="multi-process run: this process's rank")
-    p.add_argument("--processes", type=int, default=1,
-                   help="run as this many local processes, one per CPU core (default 1; see README)")
+    p.add_argument("--processes", type=int, default=0,
+                   help="run as this many local processes, each pinned to a CPU core (default 0: one per "
+                        "core when the survey is large enough to gain from it, else 1; see README)")
     p.add_argument("--pin-core", type=int, help=argparse.SUPPRESS)  # set by --processes for each child
+    p.add_argument("--local-share", action="store_true", help=argparse.SUPPRESS)  # a --processes child
     return p
 
 
@@ -194,7 +196,7 @@ def _configure(args):
     else:
         plan = make_plan(base, modes, sweep, [(p, robot, _make_family(args, p)) for p, robot in points], args.seed,
                          num_worlds=args.worlds)
-    if plan.moving and args.oracle:  # the oracle's shortest path is through standing obstacles
+    if plan.moving and args.oracle and not args.local_share:  # the oracle's paths avoid standing obstacles
         print("orbital-survey: note: obstacles move: the shortest-path oracle (passable, shortest_path, SPL) "
               "assumes standing obstacles and is skipped", file=sys.stderr)
         args.oracle = False
@@ -293,29 +295,33 @@ def _pair(text: str, modes: list[str]) -> tuple[str, str]:
 
 def _check_process_flags(args) -> None:
     """Flags that cannot go with --processes (checked before anything else)."""
-    if args.processes < 1:
-        raise UsageError(f"--processes must be at least 1, got {args.processes}")
+    if args.processes < 0:
+        raise UsageError(f"--processes must be at least 0 (0: the fastest layout), got {args.processes}")
     if args.processes > 1 and args.coordinator is not None:
         raise UsageError("--processes starts its own processes: give it or --coordinator, not both")
     if args.processes > 1 and args.devices > 1:
         raise UsageError("--processes runs one device per process: leave --devices out")
 
 
-def _survey(args, plan) -> int:
-    """Run the checked survey, write its outputs and print its table; the exit status."""
+def _survey(args, plan, local=None) -> int:
+    """Run the checked survey (as the `local` processes of campaign.run_plan, when --processes starts
+    them), write its outputs and print its table; the exit status."""
     import jax
 
     from orbital_jax import campaign, report
 
     options = _options(args)
     started = time.perf_counter()
-    results, load, checkpoint = campaign.run_plan(plan, options, args.out, args.resume)
+    try:
+        results, load, checkpoint = campaign.run_plan(plan, options, args.out, args.resume, local)
+    except campaign.ProcessesFailed as failed:  # the process has said why
+        return failed.status
     wall = time.perf_counter() - started
     if jax.process_index() != 0:
         return 0  # process 0 writes the merged outputs
     summary = report.survey_summary(plan, options, results, args.pairs, _worlds_block(args, plan),
                                     campaign.fig11_gain(plan, options), wall, load)
-    written = report.write_survey(args.out, plan, results, summary, args.plots)
+    written = report.write_survey(args.out, plan, results, summary, args.plots, args.chunk)
     checkpoint.finish()  # the outputs are whole: the finished chunks are no longer needed
     print(report.summary_table(summary))
     print(report.params_line(plan))
@@ -345,6 +351,7 @@ def main(argv=None) -> int:
             parallel.exit_with_parent()
         parallel.use_all_cpu_cores()
         _check_process_flags(args)
+        chosen_devices = args.devices  # 0: not chosen (_configure sets it to every device)
         parallel.start_distributed(args.coordinator, args.num_processes, args.process_id)
         if args.x64:
             import jax
@@ -362,8 +369,12 @@ def main(argv=None) -> int:
             if not args.tolerance >= 0:  # NaN too
                 raise UsageError(f"--tolerance {args.tolerance}: must be at least 0")
             check_out_dir(args.out, "--out")
+            if args.processes == 0:  # one process with every device, or one per core: the faster
+                given = args.coordinator or args.pin_core is not None or chosen_devices
+                args.processes = 1 if given else parallel.default_processes(
+                    plan.num_worlds * len(plan.configs), plan.num_worlds * len(plan.groups) * args.oracle)
             cores = parallel.local_cores(args.processes) if args.processes > 1 else None
-            if args.resume:  # a resume of another configuration: refused before any work
+            if args.resume and not args.local_share:  # another configuration: refused before any work
                 from orbital_jax.campaign import fingerprint
                 from orbital_jax.checkpoint import Checkpoint
 
@@ -377,14 +388,19 @@ def main(argv=None) -> int:
         print("orbital-survey: interrupted; nothing written", file=sys.stderr)
         return 130
     try:
-        if cores:  # every input checked here once: the children will not fail on it
-            return parallel.run_local_processes("experiments.survey", argv, cores)
+        if args.local_share:  # a --processes child: its share of the worlds, kept on disk for the parent
+            from orbital_jax.campaign import run_share
+
+            run_share(plan, _options(args), args.out, args.process_id, args.num_processes)
+            return 0
         if args.pin_core is None and args.process_id == 0:
             from orbital_jax.campaign import end_warnings
 
             for line in end_warnings(plan):
                 print(f"orbital-survey: warning: {line}", file=sys.stderr)
-        return _survey(args, plan)
+        # every input is checked here once: the local processes will not fail on it
+        local = cores and (len(cores), lambda: parallel.run_local_processes("experiments.survey", argv, cores))
+        return _survey(args, plan, local)
     except OSError as error:  # disk full, a lost permission: the outputs are whole or not written
         print(f"orbital-survey: error: {error}; rerun with --resume to continue from the chunks kept on disk",
               file=sys.stderr)

@@ -169,62 +169,108 @@ def _oracle(plan: Plan, indices: np.ndarray, g: int, chunk: int, rows: int) -> d
             "shortest_path": np.tile(np.concatenate(length), (rows, 1))}
 
 
-def _run_groups(plan: Plan, indices: np.ndarray, options: Options, progress: bool, load: dict,
-                checkpoint) -> dict:
-    """Every configuration on the worlds `indices` (global), each world group on the worlds built for it,
-    chunk by chunk: a chunk finished by an interrupted run is read back from `checkpoint`, the others are
-    computed and saved there as they finish. The results in configuration order, (configs, worlds)."""
+def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, progress: bool, load: dict,
+                checkpoint, report_resumed: bool = True) -> dict:
+    """Every configuration on the worlds of `blocks` (contiguous runs of global indices, one per process
+    share), each world group on the worlds built for it, chunk by chunk: a chunk finished earlier (by an
+    interrupted run, or by a local process) is read back from `checkpoint`, the others are computed and
+    saved there as they finish. The results in configuration order, (configs, worlds of the blocks)."""
     from tqdm.auto import tqdm
 
     from .survey import run
 
+    width = sum(len(block) for block in blocks)
     table, resumed, chunks = {}, 0, 0
-    bar = tqdm(total=len(indices) * len(plan.groups), unit="world", disable=not progress, desc="survey")
+    bar = tqdm(total=width * len(plan.groups), unit="world", disable=not progress, desc="survey")
     for g, members in enumerate(plan.groups):
-        for start in range(0, len(indices), options.chunk):
-            piece = indices[start:start + options.chunk]
-            stored = checkpoint.load(g, int(piece[0]), len(piece))
-            if stored is None:
-                stats = {}
-                part = run(lambda idx, g=g, piece=piece: plan.world_chunk(piece[idx], g), len(piece),
-                           [plan.configs[c] for c in members], plan.num_steps, chunk=options.chunk,
-                           dtype=options.dtype, progress=False, slots=options.slots, min_slots=options.min_slots,
-                           devices=options.devices, stats=stats)
-                if options.oracle:
-                    part |= _oracle(plan, piece, g, options.chunk, len(members))
-                load["compile_s"] = load.get("compile_s", 0.0) + stats.pop("compile_s", 0.0)
-                checkpoint.save(g, int(piece[0]), len(piece), part, stats)
-            else:
-                part, stats = stored
-                resumed += 1
-            chunks += 1
-            for key, value in stats.items():
-                load[key] = load.get(key, 0) + value
-            for name, rows in part.items():
-                column = table.setdefault(name, np.zeros((len(plan.configs), len(indices)), rows.dtype))
-                column[members, start:start + len(piece)] = rows
-            bar.update(len(piece))
+        offset = 0
+        for block in blocks:
+            for start in range(0, len(block), options.chunk):
+                piece = block[start:start + options.chunk]
+                stored = checkpoint.load(g, int(piece[0]), len(piece))
+                if stored is None:
+                    stats = {}
+                    part = run(lambda idx, g=g, piece=piece: plan.world_chunk(piece[idx], g), len(piece),
+                               [plan.configs[c] for c in members], plan.num_steps, chunk=options.chunk,
+                               dtype=options.dtype, progress=False, slots=options.slots,
+                               min_slots=options.min_slots, devices=options.devices, stats=stats)
+                    if options.oracle:
+                        part |= _oracle(plan, piece, g, options.chunk, len(members))
+                    load["compile_s"] = load.get("compile_s", 0.0) + stats.pop("compile_s", 0.0)
+                    checkpoint.save(g, int(piece[0]), len(piece), part, stats)
+                else:
+                    part, stats = stored
+                    resumed += 1
+                chunks += 1
+                for key, value in stats.items():
+                    load[key] = load.get(key, 0) + value
+                for name, rows in part.items():
+                    column = table.setdefault(name, np.zeros((len(plan.configs), width), rows.dtype))
+                    column[members, offset + start:offset + start + len(piece)] = rows
+                bar.update(len(piece))
+            offset += len(block)
     bar.close()
-    if resumed:
+    if resumed and report_resumed:
         print(f"orbital-survey: resumed: {resumed} of {chunks} chunks read back from the interrupted run"
               f"{f' (process {checkpoint.rank})' if checkpoint.rank else ''}", file=sys.stderr)
     return table
 
 
-def run_plan(plan: Plan, options: Options, out: str, resume: bool = False):
-    """Run this process's share of the worlds (a contiguous block of global indices) and gather every
-    process's into the full (configs, worlds) table. Finished chunks are kept under `out`
-    (`checkpoint.Checkpoint`); `resume` reads back an interrupted run's. Returns (results, the slot
-    statistics summed over processes and this process's compile seconds, the checkpoint)."""
+class ProcessesFailed(RuntimeError):
+    """A local process of `run_plan(..., local=...)` failed; `status` is its exit status."""
+
+    def __init__(self, status: int):
+        super().__init__(f"a local process failed with exit status {status}")
+        self.status = status
+
+
+def run_share(plan: Plan, options: Options, out: str, rank: int, count: int) -> None:
+    """One of `count` local processes (`run_plan(..., local=...)`): compute share `rank` of the worlds,
+    each chunk kept on disk under `out` (the run's checkpoint, which the parent has started), chunks
+    finished by an interrupted run skipped. Writes no output; its compile seconds go to the checkpoint."""
+    from .checkpoint import Checkpoint
+    from .parallel import world_share
+
+    checkpoint = Checkpoint(out, fingerprint(plan, options, count), rank)
+    checkpoint.join()
+    load = {}
+    _run_groups(plan, [world_share(plan.num_worlds, count, rank)], options, False, load, checkpoint)
+    checkpoint.record_compile(load.get("compile_s", 0.0))
+
+
+def run_plan(plan: Plan, options: Options, out: str, resume: bool = False, local: tuple | None = None):
+    """Run the plan and return (results (configs, worlds), the slot statistics summed over processes with
+    the compile seconds and the process count, the checkpoint). Finished chunks are kept under `out`
+    (`checkpoint.Checkpoint`); `resume` reads back an interrupted run's.
+
+    Three layouts: one process; `jax.distributed` processes (a cluster), each computing its share (a
+    contiguous block of global indices), gathered into every process; or `local` = (count, start): this
+    process starts the checkpoint, `start()` runs `count` local processes (each `run_share`, on its own
+    core) and returns their exit status, then this process reads their chunks back. Local processes are
+    independent JAX programs, not a distributed one: each loads the same compiled programs from the
+    persistent cache (jax.distributed's process 1 and up never write it, so they compiled afresh on
+    every run) and nothing is gathered over the network."""
     from jax.experimental import multihost_utils
 
     from .checkpoint import Checkpoint
     from .parallel import world_share
     from .survey import empty_results
 
+    if local is not None:
+        count, start = local
+        checkpoint = Checkpoint(out, fingerprint(plan, options, count))
+        checkpoint.start(resume)
+        status = start()
+        if status:
+            raise ProcessesFailed(status)
+        checkpoint.join()  # every share's chunks, as the processes left them
+        load = {}
+        blocks = [world_share(plan.num_worlds, count, r) for r in range(count)]
+        results = _run_groups(plan, blocks, options, False, load, checkpoint, report_resumed=False)
+        return results, load | {"compile_s": checkpoint.compile_seconds(), "processes": count}, checkpoint
     count, rank = jax.process_count(), jax.process_index()
     mine = world_share(plan.num_worlds, count, rank)
-    load = {}
+    load = {"processes": count}
     checkpoint = Checkpoint(out, fingerprint(plan, options), rank)
     if rank == 0:
         checkpoint.start(resume)
@@ -233,7 +279,7 @@ def run_plan(plan: Plan, options: Options, out: str, resume: bool = False):
     if rank != 0:
         checkpoint.start(resume)
     if len(mine):
-        results = _run_groups(plan, mine, options, options.progress and rank == 0, load, checkpoint)
+        results = _run_groups(plan, [mine], options, options.progress and rank == 0, load, checkpoint)
     else:  # fewer worlds than processes: this one gathers empty columns of the same types
         results = empty_results(plan.world_chunk(np.arange(1), 0), plan.configs, options.dtype)
         if options.oracle:
@@ -249,7 +295,7 @@ def run_plan(plan: Plan, options: Options, out: str, resume: bool = False):
     merged = {k: np.concatenate(list(v), axis=1)[:, :plan.num_worlds] for k, v in gathered.items()}
     totals = multihost_utils.process_allgather(np.array([load.get("live_steps", 0), load.get("slot_steps", 0)]))
     return merged, {"live_steps": int(totals[:, 0].sum()), "slot_steps": int(totals[:, 1].sum()),
-                    "compile_s": load.get("compile_s", 0.0)}, checkpoint
+                    "compile_s": load.get("compile_s", 0.0), "processes": count}, checkpoint
 
 
 def fig11_gain(plan: Plan, options: Options) -> float | None:
@@ -273,15 +319,15 @@ def fig11_gain(plan: Plan, options: Options) -> float | None:
     return float(1 - r["time_to_target"][0, 0] / r["time_to_target"][1, 0])
 
 
-def failure_entries(plan: Plan, results: dict):
-    """failures.json's worlds: the failed ones as world-file entries (with their ids), built 1024 at a
-    time as they are written (at 10^6 worlds about 300 000 fail: the file is streamed, not held in
+def failure_entries(plan: Plan, results: dict, block: int = 1024):
+    """failures.json's worlds: the failed ones as world-file entries (with their ids), built `block` at a
+    time as they are written (at 10^6 worlds about 400 000 fail: the file is streamed, not held in
     memory). A sweep over a world parameter builds each point's worlds with its own value: a world is
     written once, as built for the first group of configurations in which it failed."""
     from .noise import resolve
     from .stats import failure_type
     from .survey import stack_params
-    from .worldfile import world_to_json
+    from .worldfile import batch_to_json
 
     # Noisy runs replay only with their worlds' noise keys: failures.json then carries them.
     noisy = resolve(stack_params(plan.configs, np.float64)).drawn
@@ -291,12 +337,13 @@ def failure_entries(plan: Plan, results: dict):
         first[bad[plan.groups[g]].any(axis=0)] = g
     for g in range(len(plan.groups)):
         positions = np.flatnonzero(first == g)
-        for start in range(0, positions.size, 1024):
-            part = positions[start:start + 1024]
-            batch = jax.tree.map(np.asarray, plan.world_chunk(part, g))  # from the device once, not per world
-            for j, i in enumerate(part):
-                meta = {"failures": {
-                    cfg.name: failure_type(results["reached"][c, i], results["collided"][c, i],
-                                           results["switches"][c, i])
-                    for c, cfg in enumerate(plan.configs) if bad[c, i]}}
-                yield world_to_json(world_of(batch, j), meta, id=plan.world_ids[i], with_key=noisy)
+        for start in range(0, positions.size, block):
+            part = positions[start:start + block]
+            # built at one shape (padded with the last world): the world generator compiles once, as the
+            # survey's chunks (of `block` worlds) compiled it
+            padded = np.concatenate([part, np.full(block - len(part), part[-1])])
+            batch = jax.tree.map(np.asarray, plan.world_chunk(padded, g))  # from the device once
+            metas = [{"failures": {cfg.name: failure_type(results["reached"][c, i], results["collided"][c, i],
+                                                          results["switches"][c, i])
+                                   for c, cfg in enumerate(plan.configs) if bad[c, i]}} for i in part]
+            yield from batch_to_json(batch, range(len(part)), metas, plan.world_ids[part], with_key=noisy)

@@ -1,5 +1,5 @@
 """Durable partial results of a survey, so that a killed run resumes where it stopped (`orbital-survey
---resume`, README "Long runs").
+--resume`, README "Speed, devices and clusters").
 
 A run keeps, in `<out>/.orbital-survey-partial/`:
 - `manifest.json`: the run's configuration (its `fingerprint`: seed, configurations and their params,
@@ -9,7 +9,10 @@ A run keeps, in `<out>/.orbital-survey-partial/`:
   worlds): every result column of those worlds, exactly as computed, and the chunk's slot statistics;
   each written to a temporary name, flushed to disk (fsync) and renamed, so a file present is whole;
 - `done-<rank>.jsonl`: one line per finished chunk, appended and fsync'd after its file: which group and
-  world range it holds.
+  world range it holds;
+- `compile-<rank>.json`: the seconds a local process (`orbital-survey --processes`) spent compiling.
+
+The local processes of `--processes` hand their results to their parent through these files too.
 
 A resumed run with the same configuration loads the finished chunks and computes only the others; the
 results are the same arrays, so the outputs are the uninterrupted run's. A different configuration is
@@ -89,6 +92,27 @@ class Checkpoint:
         # (a resume then needs the same machines, or a shared --out).
         os.makedirs(self.folder, exist_ok=True)
         self.done = self._read_done()
+
+    def join(self) -> None:
+        """Take part in a run that another process has started (`start`): refuse another
+        configuration's partial results, then read which chunks are done (by every process)."""
+        if not self.check():
+            raise CheckpointMismatch(f"{self.folder}: no run was started there")
+        self.done = self._read_done()
+
+    def record_compile(self, seconds: float) -> None:
+        """This process's seconds spent compiling or loading its programs, for `compile_seconds`."""
+        _fsync_write(os.path.join(self.folder, f"compile-{self.rank}.json"),
+                     lambda h: h.write(json.dumps(seconds).encode()))
+
+    def compile_seconds(self) -> float:
+        """The longest compile of the processes that recorded one (they compile side by side)."""
+        seconds = [0.0]
+        for name in os.listdir(self.folder):
+            if name.startswith("compile-") and name.endswith(".json"):
+                with open(os.path.join(self.folder, name), encoding="utf-8") as handle:
+                    seconds.append(float(json.load(handle)))
+        return max(seconds)
 
     def _read_done(self) -> dict:
         """(group, first world position, count) -> chunk file, for every finished chunk of every process."""

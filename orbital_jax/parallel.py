@@ -51,6 +51,28 @@ def start_distributed(coordinator: str | None, num_processes: int, process_id: i
     jax.distributed.initialize(coordinator, num_processes, process_id)
 
 
+# The default layout (`orbital-survey --processes`, docs/benchmarks.md "The whole command"): on 2 cores,
+# one pinned process per core saves about 35 µs per job (world × configuration) of the paper's modes,
+# and half the shortest-path oracle's 1.7 ms per world, against one process with a host device per core;
+# it costs about 1.5 s more to start (each process starts JAX and loads its programs).
+PROCESS_SAVING_PER_JOB_S = 35e-6
+PROCESS_SAVING_PER_ORACLE_WORLD_S = 0.85e-3
+PROCESS_START_S = 1.5
+
+
+def default_processes(jobs: int, oracle_worlds: int) -> int:
+    """The local process count that runs a survey of `jobs` jobs (and `oracle_worlds` shortest paths)
+    fastest end to end: one per core on a multi-core CPU when the measured saving beats the start-up
+    (constants above), else 1."""
+    import jax
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
+    if jax.default_backend() != "cpu" or cores < 2:
+        return 1
+    saving = jobs * PROCESS_SAVING_PER_JOB_S + oracle_worlds * PROCESS_SAVING_PER_ORACLE_WORLD_S
+    return cores if saving > PROCESS_START_S else 1
+
+
 def world_share(num_worlds: int, count: int, rank: int) -> np.ndarray:
     """Process `rank`'s contiguous block of the global world indices, of `count` processes."""
     share = -(-num_worlds // count)
@@ -88,11 +110,11 @@ def exit_with_parent() -> None:
 
 
 def run_local_processes(module: str, argv: list[str], cores: list[int]) -> int:
-    """Rerun `python -m module argv` as one jax.distributed process per core, each pinned to its core and
-    using one device (`--pin-core`, `--coordinator`, `--num-processes`, `--process-id` are added); the
-    exit status. On a CPU this is faster than one host device per core in one process, whose devices
-    share XLA's thread pool across the cores (docs/benchmarks.md). The first process to fail stops the
-    others; so does a SIGTERM or SIGHUP to this one."""
+    """Rerun `python -m module argv` as one process per core, each pinned to its core and using one
+    device (`--pin-core`, `--local-share`, `--num-processes`, `--process-id` are added: each computes its
+    share, `campaign.run_share`); the exit status. On a CPU this is faster than one host device per core
+    in one process, whose devices share XLA's thread pool across the cores (docs/benchmarks.md). The
+    first process to fail stops the others; so does a SIGTERM or SIGHUP to this one."""
     import signal
 
     def stop(signum, _frame):
@@ -100,9 +122,8 @@ def run_local_processes(module: str, argv: list[str], cores: list[int]) -> int:
 
     for signum in (signal.SIGTERM, signal.SIGHUP):
         signal.signal(signum, stop)
-    address = f"127.0.0.1:{free_port()}"
     children = [subprocess.Popen([sys.executable, "-m", module, *argv, "--processes", "1",
-                                  "--devices", "1", "--pin-core", str(core), "--coordinator", address,
+                                  "--devices", "1", "--pin-core", str(core), "--local-share",
                                   "--num-processes", str(len(cores)), "--process-id", str(rank)])
                 for rank, core in enumerate(cores)]
     try:

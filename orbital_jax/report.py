@@ -110,7 +110,7 @@ def survey_summary(plan, options, results: dict, pairs, worlds: dict, fig11_gain
                 "wall_time_s": wall,
                 "live_fraction": load["live_steps"] / max(load["slot_steps"], 1),
                 "compile_s": load.get("compile_s", 0.0),  # this process's (process 0's)
-                "processes": jax.process_count(),
+                "processes": load.get("processes", jax.process_count()),
             }}
 
 
@@ -143,9 +143,9 @@ def params_line(plan) -> str:
             + (f"; swept: {', '.join(swept)}" if swept else ""))
 
 
-def write_survey(out: str, plan, results: dict, summary: dict, plots: bool = False) -> list[str]:
-    """Write a survey's runs.csv, summary.json and failures.json (each whole or not at all), and its
-    plots when asked; remove the outputs of an earlier run in `out` that this one did not write (the plots
+def write_survey(out: str, plan, results: dict, summary: dict, plots: bool = False, chunk: int = 1024) -> list[str]:
+    """Write a survey's runs.csv, summary.json and failures.json (its worlds rebuilt `chunk` at a time, as
+    the run built them), each whole or not at all, and its plots when asked; remove the outputs of an earlier run in `out` that this one did not write (the plots
     of a run with plots, rerun without), so that the folder describes one run. Returns the paths."""
     from .campaign import failure_entries
     from .worldfile import iter_dumps
@@ -153,7 +153,7 @@ def write_survey(out: str, plan, results: dict, summary: dict, plots: bool = Fal
     written = [os.path.join(out, name) for name in SURVEY_OUTPUTS]
     write_atomic(written[0], runs_rows(plan.configs, results, plan.world_ids))
     write_atomic(written[1], json.dumps(strict_json(summary), indent=1, allow_nan=False))
-    write_atomic(written[2], iter_dumps(plan.base, failure_entries(plan, results)))
+    write_atomic(written[2], iter_dumps(plan.base, failure_entries(plan, results, chunk)))
     if plots:
         from .survey_plots import survey_plots
 

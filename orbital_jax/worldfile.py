@@ -15,8 +15,9 @@ from __future__ import annotations
 
 import json
 import math
-from typing import Any, Iterable, Iterator
+from typing import Any, Iterable, Iterator, Sequence
 
+import jax
 import numpy as np
 
 from .types import FLAG_NAMES, PARAM_NAMES, Params, World, make_world, stack_worlds
@@ -226,25 +227,35 @@ def ends_in_influence(world: World, params: Params) -> list[str]:
 def world_to_json(world: World, meta: dict | None = None, id: int | None = None, with_key: bool = False) -> dict:
     """One world (unbatched, numpy leaves) in the file format, valid obstacles only (with their velocities
     and the bounds when they move), its noise key if `with_key`."""
-    valid = np.asarray(world.valid)
-    rows = np.asarray(world.obstacles)[valid]
-    if world.motion is not None:
-        rows = np.concatenate([rows, np.asarray(world.motion.velocity)[valid]], axis=1)
-    out = {} if id is None else {"id": int(id)}
-    out |= {
-        "start": [float(v) for v in np.asarray(world.start)],
-        "heading": float(world.heading),
-        "target": [float(v) for v in np.asarray(world.target)],
-        "target_radius": float(world.target_radius),
-        "obstacles": [[float(v) for v in row] for row in rows],
-    }
-    if world.motion is not None and np.all(np.isfinite(world.motion.bounds)):
-        out["bounds"] = [float(v) for v in np.asarray(world.motion.bounds)]
-    if with_key and world.key is not None:
-        out["noise_key"] = [int(v) for v in np.asarray(world.key)]
-    if meta:
-        out["meta"] = meta
-    return out
+    batch = jax.tree.map(lambda a: np.asarray(a)[None], world)
+    return next(batch_to_json(batch, [0], [meta], [id], with_key))
+
+
+def batch_to_json(batch: World, rows: Sequence[int], metas: Sequence[dict | None], ids: Sequence[int | None],
+                  with_key: bool = False) -> Iterator[dict]:
+    """`world_to_json` of worlds `rows` of a batch (numpy leaves), with their metas and ids: the batch's
+    arrays are read once, not once per world (failures.json of a large survey)."""
+    valid = np.asarray(batch.valid, bool)
+    obstacles = np.asarray(batch.obstacles)
+    velocity = None if batch.motion is None else np.asarray(batch.motion.velocity)
+    bounds = None if batch.motion is None else np.asarray(batch.motion.bounds)
+    start, target = np.asarray(batch.start).tolist(), np.asarray(batch.target).tolist()
+    heading, target_radius = np.asarray(batch.heading).tolist(), np.asarray(batch.target_radius).tolist()
+    keys = np.asarray(batch.key).tolist() if with_key and batch.key is not None else None
+    for j, meta, id in zip(rows, metas, ids):
+        table = obstacles[j][valid[j]]
+        if velocity is not None:
+            table = np.concatenate([table, velocity[j][valid[j]]], axis=1)
+        out = {} if id is None else {"id": int(id)}
+        out |= {"start": start[j], "heading": heading[j], "target": target[j], "target_radius": target_radius[j],
+                "obstacles": table.tolist()}
+        if bounds is not None and np.all(np.isfinite(bounds[j])):
+            out["bounds"] = bounds[j].tolist()
+        if keys is not None:
+            out["noise_key"] = keys[j]
+        if meta:
+            out["meta"] = meta
+        yield out
 
 
 def params_to_json(params: Params) -> dict:
@@ -258,35 +269,17 @@ def params_to_json(params: Params) -> dict:
 
 def iter_dumps(params: Params, worlds: Iterable[dict]) -> Iterator[str]:
     """The world file {"params": ..., "worlds": [...]} as text pieces, one world at a time, so that a
-    file of many worlds is written without holding it (or its worlds) in memory. The pieces join to
-    `json.dumps(..., indent=1)` of the whole document."""
+    file of many worlds is written without holding it (or its worlds) in memory: the params indented,
+    then each world on a line of its own (greppable by id; json's compact C encoder writes 10^5 worlds in
+    about a second, where its indented one, pure Python, took ten)."""
     head = json.dumps({"params": params_to_json(params), "worlds": []}, indent=1)  # ends '"worlds": []\n}'
     opening = head[: -len("]\n}")]
     count = 0
     for world in worlds:
-        yield opening + "\n" if count == 0 else ",\n"
-        yield "  " + _indented(world, "  ")
+        yield opening + "\n  " if count == 0 else ",\n  "
+        yield json.dumps(world)
         count += 1
     yield head if count == 0 else "\n ]\n}"
-
-
-def _indented(value, pad: str) -> str:
-    """`json.dumps(value, indent=1)` with every line after the first prefixed by `pad`, for the dicts,
-    lists, strings, bools, ints and finite floats of a world entry. json's indented encoder is pure
-    Python; this writes a failures.json of 10^5 worlds several times faster, byte for byte alike."""
-    inner = pad + " "
-    if isinstance(value, dict):
-        if not value:
-            return "{}"
-        items = (f"{inner}{json.dumps(str(k))}: {_indented(v, inner)}" for k, v in value.items())
-        return "{\n" + ",\n".join(items) + f"\n{pad}}}"
-    if isinstance(value, (list, tuple)):
-        if not value:
-            return "[]"
-        return "[\n" + ",\n".join(inner + _indented(v, inner) for v in value) + f"\n{pad}]"
-    if isinstance(value, float) and math.isfinite(value):
-        return float.__repr__(value)
-    return json.dumps(value)
 
 
 def dumps(params: Params, worlds: Iterable[dict]) -> str:

@@ -39,6 +39,18 @@ def test_bench_reports_every_engine_and_the_scaling_table(tmp_path, capsys):
     assert "JAX / NumPy" in capsys.readouterr().out
 
 
+def test_the_command_rate_is_the_marginal_rate_of_whole_commands():
+    """Each size is a whole orbital-survey process (the live steps are its runs.csv's); the rate is the
+    difference of live steps over the difference of wall times."""
+    row = bench.bench_command([2, 6], ["--no-oracle", "--processes", "1", "--modes", "orbital", "--chunk", "8"])
+    small, large = row["sizes"]
+    assert (small["worlds"], large["worlds"]) == (2, 6) and 0 < small["live_steps"] < large["live_steps"]
+    assert all(len(r["wall_runs"]) == 1 and r["wall_s"] > 0 for r in row["sizes"])
+    spent = max(large["wall_s"] - small["wall_s"], 1e-9)
+    assert row["marginal_rate"] == (large["live_steps"] - small["live_steps"]) / spent
+    assert row["engine"] == "orbital-survey --no-oracle --processes 1 --modes orbital --chunk 8"
+
+
 def test_bench_rejects_bad_counts(capsys):
     assert bench.main(["--worlds", "0"]) == 2
     assert bench.main(["--scaling", "10,abc"]) == 2
@@ -46,7 +58,8 @@ def test_bench_rejects_bad_counts(capsys):
     assert bench.main(["--slot-sweep", "64,0"]) == 2
     assert bench.main(["--obstacles", "0"]) == 2
     assert bench.main(["--processes", "999"]) == 2
-    assert len(capsys.readouterr().err.strip().splitlines()) == 6
+    assert bench.main(["--command-rate", "2000"]) == 2
+    assert len(capsys.readouterr().err.strip().splitlines()) == 7
 
 
 def test_help_is_complete(capsys):

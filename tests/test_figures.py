@@ -154,7 +154,21 @@ def test_an_animation_has_a_frame_per_drawn_period_and_both_panels(tmp_path):
     assert [f.name for f in tmp_path.iterdir()] == ["a.gif"]  # no partial file left
 
 
+def test_the_fig3_animation_has_its_frames_and_size(tmp_path, capsys):
+    """`orbital-figures --animate fig3 --out DIR --frames 100`: one GIF of at least 100 frames (every k-th
+    period and the last), one 500 × 540 panel per mode."""
+    from PIL import Image
+
+    assert figures.main(["--animate", "fig3", "--out", str(tmp_path), "--frames", "100"]) == 0
+    path = tmp_path / "animation_fig3.gif"
+    assert capsys.readouterr().out.strip() == str(path)
+    with Image.open(path) as gif:
+        assert 100 <= gif.n_frames <= 101 and gif.size == (500, 540)
+    assert [f.name for f in tmp_path.iterdir()] == ["animation_fig3.gif"]
+
+
 @pytest.mark.parametrize("argv, expect", [(["--animate", "fig4"], "no such scenario"),
+                                          (["--animate", "fig3", "--frames", "1"], "--frames must be at least 2"),
                                           (["--world", "1"], "go together"),
                                           (["--animate", "fig3", "--modes", "orbital,bug"], "unknown mode 'bug'"),
                                           (["--worlds-file", EXAMPLE, "--world", "3"], "has worlds 0 to 2")])

@@ -29,39 +29,58 @@ def _finish(proc, timeout=240):
     return out
 
 
-def test_sharded_over_four_host_devices_matches_one_device(tmp_path):
-    _finish(_survey(tmp_path / "one", "--devices", "1"))
+@pytest.fixture(scope="module")
+def single(tmp_path_factory):
+    """runs.csv of the one-process, one-device run that every layout must reproduce."""
+    out = tmp_path_factory.mktemp("single")
+    _finish(_survey(out, devices=1))
+    return (out / "runs.csv").read_text()
+
+
+def _first_world(csv_text):
+    """The header and the rows of world 0 of a runs.csv (a one-world survey of the same seed)."""
+    lines = csv_text.splitlines(keepends=True)
+    return "".join(lines[:1] + [line for line in lines[1:] if line.startswith("0,")])
+
+
+def test_sharded_over_four_host_devices_matches_one_device(tmp_path, single):
     _finish(_survey(tmp_path / "four", "--devices", "4"))
-    assert (tmp_path / "one" / "runs.csv").read_bytes() == (tmp_path / "four" / "runs.csv").read_bytes()
+    assert (tmp_path / "four" / "runs.csv").read_text() == single
 
 
-def test_two_processes_merge_into_the_single_process_result(tmp_path):
+def _distributed(out, *flags):
+    """Two jax.distributed processes (a cluster's layout) on this machine, one device each."""
     address = f"localhost:{free_port()}"
-    flags = ["--coordinator", address, "--num-processes", "2"]
-    ranks = [_survey(tmp_path / "multi", *flags, "--process-id", str(r), devices=1) for r in (0, 1)]
+    ranks = [_survey(out, "--coordinator", address, "--num-processes", "2", "--process-id", str(r), *flags,
+                     devices=1) for r in (0, 1)]
     for proc in ranks:
         _finish(proc)
-    _finish(_survey(tmp_path / "single", devices=1))
-    assert (tmp_path / "multi" / "runs.csv").read_bytes() == (tmp_path / "single" / "runs.csv").read_bytes()
+
+
+def test_two_processes_merge_into_the_single_process_result(tmp_path, single):
+    _distributed(tmp_path / "multi")
+    assert (tmp_path / "multi" / "runs.csv").read_text() == single
     assert not (tmp_path / "multi" / ".tmp-runs.csv").exists()
 
 
-def test_local_processes_pinned_one_per_core_match_one_process(tmp_path):
-    """`--processes 2` starts two jax.distributed processes on this machine, one per core."""
+def test_local_processes_pinned_one_per_core_match_one_process(tmp_path, single):
+    """`--processes 2` starts two processes on this machine, one per core, each computing its share into
+    the checkpoint, which the parent reads back."""
     if len(os.sched_getaffinity(0)) < 2:
         pytest.skip("needs two cores")
     _finish(_survey(tmp_path / "pinned", "--processes", "2", devices=1))
-    _finish(_survey(tmp_path / "single", devices=1))
-    assert (tmp_path / "pinned" / "runs.csv").read_bytes() == (tmp_path / "single" / "runs.csv").read_bytes()
+    assert (tmp_path / "pinned" / "runs.csv").read_text() == single
     assert json.loads((tmp_path / "pinned" / "summary.json").read_text())["run"]["processes"] == 2
 
 
-def test_a_process_without_worlds_still_joins_the_gather(tmp_path):
-    """One world for two processes: the second has none, gathers empty columns, and the run ends (it
-    once waited for ever)."""
-    if len(os.sched_getaffinity(0)) < 2:
+@pytest.mark.parametrize("layout", ["distributed", "local"])
+def test_a_process_without_worlds_still_ends_the_run(tmp_path, single, layout):
+    """One world for two processes: the second has none (a distributed one gathers empty columns, a
+    local one computes nothing), and the run ends (it once waited for ever) with world 0's rows."""
+    if layout == "local" and len(os.sched_getaffinity(0)) < 2:
         pytest.skip("needs two cores")
-    flags = ["--worlds", "1", "--processes", "2"]
-    _finish(_survey(tmp_path / "pinned", *flags, devices=1), timeout=120)
-    _finish(_survey(tmp_path / "single", "--worlds", "1", devices=1), timeout=120)
-    assert (tmp_path / "pinned" / "runs.csv").read_bytes() == (tmp_path / "single" / "runs.csv").read_bytes()
+    if layout == "distributed":
+        _distributed(tmp_path / "run", "--worlds", "1")
+    else:
+        _finish(_survey(tmp_path / "run", "--worlds", "1", "--processes", "2", devices=1), timeout=120)
+    assert (tmp_path / "run" / "runs.csv").read_text() == _first_world(single)

@@ -305,7 +305,7 @@ def test_bad_world_file_is_rejected_with_one_line(tmp_path, capsys, case):
     (["--slots", "0"], "--slots and --min-slots must be at least 1"),
     (["--param", "t_max=1e6"], "w_max · t_max = 2e+06 rad must be <= 1e5"),
     (["--processes", "999"], "--processes 999: this machine has"),
-    (["--processes", "0"], "--processes must be at least 1"),
+    (["--processes", "-1"], "--processes must be at least 0"),
     (["--processes", "2", "--coordinator", "localhost:1"], "not both"),
     (["--processes", "2", "--devices", "2"], "leave --devices out"),
     (["--processes", "2", "--worlds", "0"], "--worlds must be at least 1"),  # checked before starting any
@@ -322,11 +322,15 @@ def test_bad_world_file_params_are_rejected(tmp_path, capsys):
 
 @pytest.mark.parametrize("count", [0, 1, 3])
 def test_streamed_world_file_is_the_whole_document(count):
-    """failures.json is written piece by piece (iter_dumps); the pieces are json.dumps of the whole."""
+    """failures.json is written piece by piece (iter_dumps): the pieces join to the whole document, each
+    world on a line of its own."""
     entries = [{"world": i, "obstacles": [[1.0, 2.0, 0.5]] * i, "meta": {"x": [i]}} for i in range(count)]
     pieces = list(iter_dumps(Params(), iter(entries)))
-    assert "".join(pieces) == json.dumps({"params": params_to_json(Params()), "worlds": entries}, indent=1)
+    text = "".join(pieces)
+    assert json.loads(text) == {"params": params_to_json(Params()), "worlds": entries}
     assert len(pieces) == max(1, 2 * count + 1)
+    lines = text.splitlines()
+    assert [json.loads(line.strip().rstrip(",")) for line in lines if line.startswith("  {")] == entries
 
 
 def test_write_atomic_streams_text_pieces_and_leaves_nothing_on_error(tmp_path):
