@@ -321,7 +321,8 @@ def _survey(args, plan, local=None) -> int:
         return 0  # process 0 writes the merged outputs
     summary = report.survey_summary(plan, options, results, args.pairs, _worlds_block(args, plan),
                                     campaign.fig11_gain(plan, options), wall, load)
-    written = report.write_survey(args.out, plan, results, summary, args.plots, args.chunk)
+    parts = local and campaign.SharedOutputs(checkpoint.folder, local[0])  # the local processes' texts
+    written = report.write_survey(args.out, plan, results, summary, args.plots, args.chunk, parts or None)
     checkpoint.finish()  # the outputs are whole: the finished chunks are no longer needed
     print(report.summary_table(summary))
     print(report.params_line(plan))

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import os
 import sys
 from typing import Callable, Sequence
 
@@ -227,15 +228,17 @@ class ProcessesFailed(RuntimeError):
 def run_share(plan: Plan, options: Options, out: str, rank: int, count: int) -> None:
     """One of `count` local processes (`run_plan(..., local=...)`): compute share `rank` of the worlds,
     each chunk kept on disk under `out` (the run's checkpoint, which the parent has started), chunks
-    finished by an interrupted run skipped. Writes no output; its compile seconds go to the checkpoint."""
+    finished by an interrupted run skipped; then its share's rows and failed worlds (`SharedOutputs`) and
+    its compile seconds, for the parent, which writes the outputs."""
     from .checkpoint import Checkpoint
     from .parallel import world_share
 
     checkpoint = Checkpoint(out, fingerprint(plan, options, count), rank)
     checkpoint.join()
-    load = {}
-    _run_groups(plan, [world_share(plan.num_worlds, count, rank)], options, False, load, checkpoint)
+    load, share = {}, world_share(plan.num_worlds, count, rank)
+    results = _run_groups(plan, [share], options, False, load, checkpoint)
     checkpoint.record_compile(load.get("compile_s", 0.0))
+    SharedOutputs(checkpoint.folder, count).write(plan, results, share, rank, options.chunk)
 
 
 def run_plan(plan: Plan, options: Options, out: str, resume: bool = False, local: tuple | None = None):
@@ -319,31 +322,87 @@ def fig11_gain(plan: Plan, options: Options) -> float | None:
     return float(1 - r["time_to_target"][0, 0] / r["time_to_target"][1, 0])
 
 
-def failure_entries(plan: Plan, results: dict, block: int = 1024):
+def failure_entries(plan: Plan, results: dict, block: int = 1024, indices: np.ndarray | None = None,
+                    group: int | None = None):
     """failures.json's worlds: the failed ones as world-file entries (with their ids), built `block` at a
     time as they are written (at 10^6 worlds about 400 000 fail: the file is streamed, not held in
     memory). A sweep over a world parameter builds each point's worlds with its own value: a world is
-    written once, as built for the first group of configurations in which it failed."""
+    written once, as built for the first group of configurations in which it failed. The results'
+    columns are the worlds `indices` (global; default all); `group`: only the worlds written for it."""
     from .noise import resolve
     from .stats import failure_type
     from .survey import stack_params
     from .worldfile import batch_to_json
 
+    indices = np.arange(plan.num_worlds) if indices is None else np.asarray(indices)
     # Noisy runs replay only with their worlds' noise keys: failures.json then carries them.
     noisy = resolve(stack_params(plan.configs, np.float64)).drawn
     bad = results["collided"] | ~results["reached"]
-    first = np.full(plan.num_worlds, len(plan.groups))
+    first = np.full(len(indices), len(plan.groups))
     for g in reversed(range(len(plan.groups))):
         first[bad[plan.groups[g]].any(axis=0)] = g
-    for g in range(len(plan.groups)):
+    for g in range(len(plan.groups)) if group is None else [group]:
         positions = np.flatnonzero(first == g)
         for start in range(0, positions.size, block):
             part = positions[start:start + block]
             # built at one shape (padded with the last world): the world generator compiles once, as the
             # survey's chunks (of `block` worlds) compiled it
-            padded = np.concatenate([part, np.full(block - len(part), part[-1])])
+            padded = indices[np.concatenate([part, np.full(block - len(part), part[-1])])]
             batch = jax.tree.map(np.asarray, plan.world_chunk(padded, g))  # from the device once
             metas = [{"failures": {cfg.name: failure_type(results["reached"][c, i], results["collided"][c, i],
                                                           results["switches"][c, i])
                                    for c, cfg in enumerate(plan.configs) if bad[c, i]}} for i in part]
-            yield from batch_to_json(batch, range(len(part)), metas, plan.world_ids[part], with_key=noisy)
+            yield from batch_to_json(batch, range(len(part)), metas, plan.world_ids[indices[part]], with_key=noisy)
+
+
+class SharedOutputs:
+    """The runs.csv rows and failures.json worlds of each local process's share, which the process
+    writes (`write`) into the run's checkpoint folder: the formatting runs on every core, and the parent
+    joins the texts in order (`runs`, `failures`) into the files one process would have written."""
+
+    def __init__(self, folder: str, count: int):
+        self.folder, self.count = folder, count
+
+    def _runs(self, c: int, rank: int) -> str:
+        return os.path.join(self.folder, f"runs-c{c}-r{rank}.csv")
+
+    def _failures(self, g: int, rank: int) -> str:
+        return os.path.join(self.folder, f"failures-g{g}-r{rank}.json")
+
+    def write(self, plan: Plan, results: dict, indices: np.ndarray, rank: int, block: int) -> None:
+        """Process `rank`'s texts, of the results on its worlds `indices` (global)."""
+        from .report import config_rows, write_atomic
+        from .worldfile import encode_worlds
+
+        if not len(indices):  # a share without worlds (fewer worlds than processes): empty texts
+            for path in [self._runs(c, rank) for c in range(len(plan.configs))] + \
+                        [self._failures(g, rank) for g in range(len(plan.groups))]:
+                write_atomic(path, "")
+            return
+        for c, config in enumerate(plan.configs):
+            write_atomic(self._runs(c, rank), config_rows(config, c, results, plan.world_ids[indices]))
+        for g in range(len(plan.groups)):
+            write_atomic(self._failures(g, rank), encode_worlds(failure_entries(plan, results, block, indices, g)))
+
+    def complete(self, plan: Plan) -> bool:
+        """Whether every process wrote its texts."""
+        return all(os.path.isfile(self._runs(c, r)) for c in range(len(plan.configs)) for r in range(self.count)) \
+            and all(os.path.isfile(self._failures(g, r)) for g in range(len(plan.groups)) for r in range(self.count))
+
+    def runs(self, plan: Plan):
+        """runs.csv after its header, as text blocks: every configuration's rows, process by process."""
+        for c in range(len(plan.configs)):
+            for r in range(self.count):
+                yield from _blocks(self._runs(c, r))
+
+    def failures(self, plan: Plan):
+        """failures.json's worlds as `worldfile.iter_dump_parts` parts, group by group, process by process."""
+        for g in range(len(plan.groups)):
+            for r in range(self.count):
+                yield _blocks(self._failures(g, r))
+
+
+def _blocks(path: str, size: int = 1 << 20):
+    """The text of a file, `size` characters at a time."""
+    with open(path, encoding="utf-8", newline="") as handle:
+        yield from iter(lambda: handle.read(size), "")

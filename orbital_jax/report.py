@@ -7,6 +7,7 @@ from __future__ import annotations
 import csv
 import dataclasses
 import io
+import itertools
 import json
 import math
 import os
@@ -143,17 +144,24 @@ def params_line(plan) -> str:
             + (f"; swept: {', '.join(swept)}" if swept else ""))
 
 
-def write_survey(out: str, plan, results: dict, summary: dict, plots: bool = False, chunk: int = 1024) -> list[str]:
+def write_survey(out: str, plan, results: dict, summary: dict, plots: bool = False, chunk: int = 1024,
+                 parts=None) -> list[str]:
     """Write a survey's runs.csv, summary.json and failures.json (its worlds rebuilt `chunk` at a time, as
-    the run built them), each whole or not at all, and its plots when asked; remove the outputs of an earlier run in `out` that this one did not write (the plots
-    of a run with plots, rerun without), so that the folder describes one run. Returns the paths."""
+    the run built them), each whole or not at all, and its plots when asked; remove the outputs of an
+    earlier run in `out` that this one did not write (the plots of a run with plots, rerun without), so
+    that the folder describes one run. `parts`: the `campaign.SharedOutputs` of local processes, whose
+    text the files are joined from when they wrote it all. Returns the paths."""
     from .campaign import failure_entries
-    from .worldfile import iter_dumps
+    from .worldfile import iter_dump_parts, iter_dumps
 
     written = [os.path.join(out, name) for name in SURVEY_OUTPUTS]
-    write_atomic(written[0], runs_rows(plan.configs, results, plan.world_ids))
+    if parts is not None and parts.complete(plan):
+        write_atomic(written[0], itertools.chain([runs_header(plan.configs, results)], parts.runs(plan)))
+        write_atomic(written[2], iter_dump_parts(plan.base, parts.failures(plan)))
+    else:
+        write_atomic(written[0], runs_rows(plan.configs, results, plan.world_ids))
+        write_atomic(written[2], iter_dumps(plan.base, failure_entries(plan, results, chunk)))
     write_atomic(written[1], json.dumps(strict_json(summary), indent=1, allow_nan=False))
-    write_atomic(written[2], iter_dumps(plan.base, failure_entries(plan, results, chunk)))
     if plots:
         from .survey_plots import survey_plots
 
@@ -179,20 +187,34 @@ def _cells(name: str, column: np.ndarray) -> list[str]:
     return [f"{v:.6g}" for v in values]
 
 
+def runs_header(configs: Sequence[Config], results: dict) -> list[str]:
+    """runs.csv's header: world, mode, the swept fields, the result columns."""
+    return ["world", "mode", *(k for k, _ in configs[0].sweep), *_columns(results)]
+
+
+def _columns(results: dict) -> tuple[str, ...]:
+    return OUTCOME_COLUMNS + NUMBER_COLUMNS + tuple(n for n in ORACLE_COLUMNS if n in results)
+
+
+def config_rows(config: Config, c: int, results: dict, world_ids: np.ndarray):
+    """The runs.csv rows of configuration c (`config`) on the worlds of the results' columns (their ids
+    `world_ids`), formatted column-wise in blocks: bounded memory, a million-world table in seconds."""
+    names = _columns(results)
+    fixed = [config.mode, *(f"{v:.10g}" for _, v in config.sweep)]
+    ids = [str(int(w)) for w in np.asarray(world_ids).tolist()]
+    for start in range(0, len(ids), 65536):
+        part = slice(start, start + 65536)
+        columns = [_cells(n, np.asarray(results[n][c][part])) for n in names]
+        for i, world in enumerate(ids[part]):
+            yield [world, *fixed, *(col[i] for col in columns)]
+
+
 def runs_rows(configs: Sequence[Config], results: dict, world_ids: np.ndarray):
     """The header, then the rows of runs.csv: one row per world × configuration (a generator, so that a
     million-world table is written without holding its text in memory)."""
-    sweep_keys = [k for k, _ in configs[0].sweep]
-    names = OUTCOME_COLUMNS + NUMBER_COLUMNS + tuple(n for n in ORACLE_COLUMNS if n in results)
-    yield ["world", "mode", *sweep_keys, *names]
-    ids = [str(int(w)) for w in np.asarray(world_ids).tolist()]
+    yield runs_header(configs, results)
     for c, config in enumerate(configs):
-        fixed = [config.mode, *(f"{v:.10g}" for _, v in config.sweep)]
-        for start in range(0, len(ids), 65536):  # column-wise in blocks: bounded memory
-            part = slice(start, start + 65536)
-            columns = [_cells(n, np.asarray(results[n][c][part])) for n in names]
-            for i, world in enumerate(ids[part]):
-                yield [world, *fixed, *(col[i] for col in columns)]
+        yield from config_rows(config, c, results, world_ids)
 
 
 def csv_text(rows) -> str:

@@ -267,17 +267,38 @@ def params_to_json(params: Params) -> dict:
     return {n: value(n) for n in PARAM_NAMES}
 
 
+WORLD_SEPARATOR = ",\n  "  # between two worlds of a world file's list, each on a line of its own
+
+
 def iter_dumps(params: Params, worlds: Iterable[dict]) -> Iterator[str]:
     """The world file {"params": ..., "worlds": [...]} as text pieces, one world at a time, so that a
     file of many worlds is written without holding it (or its worlds) in memory: the params indented,
     then each world on a line of its own (greppable by id; json's compact C encoder writes 10^5 worlds in
     about a second, where its indented one, pure Python, took ten)."""
+    return iter_dump_parts(params, ([json.dumps(world)] for world in worlds))
+
+
+def encode_worlds(worlds: Iterable[dict]) -> Iterator[str]:
+    """A part of a world file's list (`iter_dump_parts`): the worlds encoded, WORLD_SEPARATOR between."""
+    for count, world in enumerate(worlds):
+        yield json.dumps(world) if count == 0 else WORLD_SEPARATOR + json.dumps(world)
+
+
+def iter_dump_parts(params: Params, parts: Iterable[Iterable[str]]) -> Iterator[str]:
+    """`iter_dumps` of worlds already encoded, in parts (each the text blocks of `encode_worlds`, an
+    empty part holding none): the parts that local processes wrote for their shares join into the file
+    one process would have written."""
     head = json.dumps({"params": params_to_json(params), "worlds": []}, indent=1)  # ends '"worlds": []\n}'
     opening = head[: -len("]\n}")]
     count = 0
-    for world in worlds:
-        yield opening + "\n  " if count == 0 else ",\n  "
-        yield json.dumps(world)
+    for part in parts:
+        blocks = iter(part)
+        first = next(blocks, "")
+        if not first:
+            continue
+        yield opening + "\n  " if count == 0 else WORLD_SEPARATOR
+        yield first
+        yield from blocks
         count += 1
     yield head if count == 0 else "\n ]\n}"
 
