@@ -111,6 +111,8 @@ def draws(key, t, num_slots: int, dtype, noise: Noise = ALL) -> Draws:
     from its own stream of `fold_in(key, t)`, so switching one group on or off never changes another's
     draws. `key` and `t` may carry batch axes after their own (the survey's slots): the draws then
     carry them last too."""
+    if not jax.config.jax_threefry_partitionable:  # else a world's draws would depend on its slot count
+        raise RuntimeError("orbital_jax's noise draws need jax_threefry_partitionable=True (JAX's default)")
     key, t = jnp.asarray(key), jnp.asarray(t)
     if key.ndim > 1:
         return jax.vmap(lambda k, s: draws(k, s, num_slots, dtype, noise), in_axes=(-1, -1), out_axes=-1)(key, t)

@@ -153,6 +153,8 @@ def world_ids(raw_worlds: list) -> np.ndarray:
         value = raw.get("id", i) if isinstance(raw, dict) else i
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
             raise WorldFileError(f"world {i}: field 'id' must be a non-negative integer, got {json.dumps(value)}")
+        if value >= 2**31:  # folded into the world's default noise key as a 32-bit integer
+            raise WorldFileError(f"world {i}: field 'id' must be below 2**31, got {value}")
         if value in first:
             raise WorldFileError(f"world {i}: id {value} is also the id of world {first[value]}")
         first[value] = i

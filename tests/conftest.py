@@ -9,13 +9,25 @@ import tempfile
 # Two host devices let the sharding tests run in the main process too; they are harmless elsewhere.
 os.environ.setdefault("XLA_FLAGS", "--xla_force_host_platform_device_count=2")
 os.environ.setdefault("MPLBACKEND", "Agg")
-# One persistent compilation cache for the session, inherited by the processes the tests start (the
-# multi-process survey, the benchmark's pinned processes, the notebook kernels): each compiles the programs
-# the main process already has. Removed at the end, so no run reuses another's programs.
-_CACHE = tempfile.mkdtemp(prefix="orbital-jax-test-cache-")
+# One persistent compilation cache for the suite, inherited by the processes the tests start (the local
+# survey processes, the benchmark's pinned processes, the notebook kernels), so each loads the programs
+# another already compiled. It is kept between runs, under the user's cache home, so a second run loads
+# what the first compiled: JAX keys each program by its text, the JAX and XLA versions, the devices and
+# the flags, so a stale entry is never loaded (JAX does not evict: remove the folder to reclaim it).
+# ORBITAL_JAX_TEST_CACHE=off: a fresh one, removed at the end (a cold run, as on CI's clean
+# machine); ORBITAL_JAX_TEST_CACHE=DIR: that folder.
+_SETTING = os.environ.get("ORBITAL_JAX_TEST_CACHE", "")
+_TEMPORARY = _SETTING.lower() in ("off", "0", "false", "no", "none")
+if _TEMPORARY:
+    _CACHE = tempfile.mkdtemp(prefix="orbital-jax-test-cache-")
+    os.environ["ORBITAL_JAX_TEST_CACHE"] = _CACHE  # the xdist workers share the controller's folder
+else:
+    _base = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
+    _CACHE = _SETTING or os.path.join(_base, "orbital_jax", "test-xla")
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", _CACHE)
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 
 
 def pytest_sessionfinish(session, exitstatus):
-    shutil.rmtree(_CACHE, ignore_errors=True)
+    if _TEMPORARY:  # the process that made it (its xdist workers and subprocesses inherit the folder)
+        shutil.rmtree(_CACHE, ignore_errors=True)

@@ -13,6 +13,7 @@ import json
 import math
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
@@ -40,6 +41,18 @@ def test_resolve_compiles_in_only_what_the_params_switch_on():
     stacked = survey.stack_params(survey.make_configs(oj.Params(), ["orbital"], {"heading_noise": [0.0, 0.1]}),
                                   np.float32)
     assert noise.resolve(stacked) == noise.Noise(pose=True)
+
+
+def test_draws_refuse_a_threefry_that_is_not_partitionable():
+    """With jax_threefry_partitionable off, a world's draws would depend on how many slots it shares a
+    program with: they are refused, not silently different."""
+    previous = jax.config.jax_threefry_partitionable
+    jax.config.update("jax_threefry_partitionable", False)
+    try:
+        with pytest.raises(RuntimeError, match="jax_threefry_partitionable"):
+            noise.draws(jnp.zeros(2, jnp.uint32), 0, 4, jnp.float32)
+    finally:
+        jax.config.update("jax_threefry_partitionable", previous)
 
 
 def test_draws_are_per_group_streams_and_batch_like_single_worlds():

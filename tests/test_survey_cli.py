@@ -172,7 +172,8 @@ def test_ends_inside_a_circle_of_influence_are_warned_about_by_world_id(tmp_path
 
 @pytest.mark.parametrize("ids, expect", [([3, 3], "id 3 is also the id of world 0"),
                                          ([1, -2], "field 'id' must be a non-negative integer"),
-                                         ([1, "a"], "field 'id' must be a non-negative integer")])
+                                         ([1, "a"], "field 'id' must be a non-negative integer"),
+                                         ([2**31], "field 'id' must be below 2**31")])
 def test_bad_world_ids_are_rejected(tmp_path, capsys, ids, expect):
     worlds = [{"id": i, "start": [11, 11], "target": [25, 25], "obstacles": []} for i in ids]
     path = tmp_path / "w.json"
