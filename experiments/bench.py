@@ -74,16 +74,14 @@ def _timed(run, repeat):
 
 
 def bench_reference(batch, configs, count, repeat=1):
-    import jax
-
     from orbital_jax import reference
+    from orbital_jax.campaign import world_of
 
     def run():
         live = 0
         for config in configs:
             for i in range(count):
-                world = jax.tree.map(lambda a: np.asarray(a)[i], batch)
-                live += reference.rollout(world, config.params).steps
+                live += reference.rollout(world_of(batch, i), config.params).steps
         return live
 
     live, wall, walls = _timed(run, repeat)

@@ -321,8 +321,8 @@ def _survey(args, plan, local=None) -> int:
         return 0  # process 0 writes the merged outputs
     summary = report.survey_summary(plan, options, results, args.pairs, _worlds_block(args, plan),
                                     campaign.fig11_gain(plan, options), wall, load)
-    parts = local and campaign.SharedOutputs(checkpoint.folder, local[0])  # the local processes' texts
-    written = report.write_survey(args.out, plan, results, summary, args.plots, args.chunk, parts or None)
+    parts = campaign.SharedOutputs(checkpoint.folder, local[0]) if local else None  # the local processes' texts
+    written = report.write_survey(args.out, plan, results, summary, args.plots, args.chunk, parts)
     checkpoint.finish()  # the outputs are whole: the finished chunks are no longer needed
     print(report.summary_table(summary))
     print(report.params_line(plan))
@@ -400,7 +400,7 @@ def main(argv=None) -> int:
             for line in end_warnings(plan):
                 print(f"orbital-survey: warning: {line}", file=sys.stderr)
         # every input is checked here once: the local processes will not fail on it
-        local = cores and (len(cores), lambda: parallel.run_local_processes("experiments.survey", argv, cores))
+        local = (len(cores), lambda: parallel.run_local_processes("experiments.survey", argv, cores)) if cores else None
         return _survey(args, plan, local)
     except OSError as error:  # disk full, a lost permission: the outputs are whole or not written
         print(f"orbital-survey: error: {error}; rerun with --resume to continue from the chunks kept on disk",
