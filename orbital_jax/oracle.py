@@ -12,7 +12,7 @@ obstacles lie on their tangent, or visibility, graph), so it is found exactly, w
   enters no inflated disc's interior (one vectorised distance test of every segment to every disc);
 - arc edges: between consecutive tangent points around each circle, kept only if no other disc covers
   part of the arc (where discs overlap, the part of a circle inside another disc is not usable);
-- Dijkstra (heapq) from the start to T.
+- A* (heapq, the straight-line distance to T as its heuristic) from the start to T.
 
 Circles lying inside another inflated disc (nested) are dropped first: they cannot touch a free path.
 Paths never need the corners where two circles cross (a free-space wedge is never a shortcut), so the
@@ -29,7 +29,8 @@ generated with (they keep both outside every circle of influence, larger than th
 larger `robot_radius` can.
 
 `shortest_paths` gives the batch's passability and lengths; `shortest_path` one world's path itself.
-Cost: about 2 ms per 25-obstacle `paper` world and 4 ms per `dense` one (40 obstacles) on one CPU core.
+Cost: about 1.8 ms per 25-obstacle `paper` world and 3.2 ms per `dense` one (40 obstacles) on one CPU core,
+most of it building and testing the candidate edges (A* visits few nodes).
 """
 
 from __future__ import annotations
@@ -115,11 +116,11 @@ def shortest_path(start, target, centres, radii) -> Path:
     circle = np.concatenate([np.full(n_seg, -1), arc_circle])
     sweep = np.concatenate([np.zeros(n_seg), arc_sweep])
     weight = np.concatenate([segments.length, radii[arc_circle] * arc_sweep])
-    length, edges = _dijkstra(2 + len(node_circle), u, v, weight, source=0, goal=1)
+    positions = np.concatenate([ends, _on_circle(centres, radii, node_circle, node_angle)])
+    length, edges = _a_star(u, v, weight, np.linalg.norm(positions - target, axis=-1), source=0, goal=1)
     if not np.isfinite(length):
         return _NO_PATH
 
-    positions = np.concatenate([ends, _on_circle(centres, radii, node_circle, node_angle)])
     forward = np.array([e >= 0 for e in edges])  # edge e taken from u to v (>= 0) or v to u (~e)
     index = np.array([e if e >= 0 else ~e for e in edges], np.int64)
     nodes = np.r_[np.where(forward, u[index], v[index]), 1]
@@ -243,23 +244,27 @@ def _free_arcs(node_circle, node_angle, centres, radii, tol):
     return order[u[free]], order[v[free]], circle[free], span[free]
 
 
-def _dijkstra(num_nodes, u, v, w, source, goal):
+def _a_star(u, v, w, to_goal, source, goal):
     """Distance from `source` to `goal` on the undirected graph of edges (u, v, w), and the edges of a
-    shortest path in order, each as its index e (taken from u to v) or ~e (from v to u)."""
+    shortest path in order, each as its index e (taken from u to v) or ~e (from v to u): A* (Dijkstra
+    ordered by distance + `to_goal`, each node's straight-line distance to the goal). The heuristic is
+    consistent, since no edge (a segment, or an arc, longer than its chord) is shorter than the straight
+    line between its ends, so the first time the goal is taken its distance is the shortest."""
     edge = np.arange(len(u))
     tails, heads = np.concatenate([u, v]), np.concatenate([v, u])
     order = np.argsort(tails, kind="stable")
     heads = heads[order].tolist()
     weights = np.concatenate([w, w])[order].tolist()
     labels = np.concatenate([edge, ~edge])[order].tolist()
-    bounds = np.searchsorted(tails[order], np.arange(num_nodes + 1)).tolist()
-    distance = [np.inf] * num_nodes
-    previous = [(-1, 0)] * num_nodes  # (node, edge label) it was reached from
+    bounds = np.searchsorted(tails[order], np.arange(len(to_goal) + 1)).tolist()
+    to_goal = to_goal.tolist()
+    distance = [np.inf] * len(to_goal)
+    previous = [(-1, 0)] * len(to_goal)  # (node, edge label) it was reached from
     distance[source] = 0.0
-    queue = [(0.0, source)]
-    done = [False] * num_nodes
+    queue = [(to_goal[source], 0.0, source)]
+    done = [False] * len(to_goal)
     while queue:
-        d, node = heapq.heappop(queue)
+        _, d, node = heapq.heappop(queue)
         if done[node]:
             continue
         if node == goal:
@@ -275,5 +280,5 @@ def _dijkstra(num_nodes, u, v, w, source, goal):
             if candidate < distance[head]:
                 distance[head] = candidate
                 previous[head] = (node, labels[e])
-                heapq.heappush(queue, (candidate, head))
+                heapq.heappush(queue, (candidate + to_goal[head], candidate, head))
     return np.inf, []
