@@ -1,8 +1,11 @@
-"""What the command-line front ends share: bad input is one error line and exit status 2."""
+"""What the command-line front ends share: bad input is one error line and exit status 2; the study
+commands' surveys."""
 
 from __future__ import annotations
 
 import argparse
+import json
+import os
 import sys
 
 
@@ -31,7 +34,6 @@ def check_out_dir(out: str, flag: str = "--out") -> None:
     """Check, before any work and without leaving anything behind, that `out` is (or can be made) a
     folder this process can write into: every existing part of the path is a folder, and a probe file can
     be created in the deepest existing one (a permission check alone would pass for root)."""
-    import os
     import tempfile
 
     path = os.path.abspath(out)
@@ -62,10 +64,31 @@ def run_survey_quietly(argv: list[str]) -> None:
         raise RuntimeError(f"orbital-survey failed with status {status}")
 
 
+def study_survey(args, study: str, flags: list[str], random_worlds: bool = True,
+                 worlds: int | None = None) -> dict:
+    """Run `orbital-survey` with `flags` (and `worlds`, default --worlds, unless a world file gives them)
+    into --out/<study>/, its table discarded; returns its summary."""
+    out = os.path.join(args.out, study)
+    count = args.worlds if worlds is None else worlds
+    argv = ["--worlds", str(count)] * random_worlds + [*flags, "--out", out] + ["--no-progress"] * args.no_progress
+    print("$ orbital-survey " + " ".join(argv), flush=True)
+    if not args.plots_only:
+        run_survey_quietly(argv)
+    try:
+        with open(os.path.join(out, "summary.json"), encoding="utf-8") as handle:
+            return json.load(handle)
+    except OSError as error:
+        raise UsageError(f"{out}: no survey to plot ({error.strerror}); run without --plots-only") from None
+    except ValueError as error:  # not JSON
+        raise UsageError(f"{out}/summary.json: not a survey summary ({error}); run without --plots-only") from None
+
+
 def run_study(prog: str, parser: argparse.ArgumentParser, argv, check, studies) -> int:
     """The main of a study command (orbital-reproduction, orbital-plus-study): parse `argv`, `check(args)`
     (raises UsageError), check --out and --figures, run `studies(args)` and print the tables it returns.
     Bad input is one line on stderr and exit status 2, a failed survey 1, an interrupt 130."""
+    from orbital_jax.report import SurveyDataError
+
     try:
         args = parser.parse_args(argv)
         check(args)
@@ -74,6 +97,9 @@ def run_study(prog: str, parser: argparse.ArgumentParser, argv, check, studies) 
         text = studies(args)
     except UsageError as error:
         print(f"{prog}: error: {error}", file=sys.stderr)
+        return 2
+    except SurveyDataError as error:  # --plots-only over surveys that are not the study's
+        print(f"{prog}: error: {error}; run without --plots-only", file=sys.stderr)
         return 2
     except RuntimeError as error:  # a survey failed: it said why on stderr
         print(f"{prog}: error: {error}", file=sys.stderr)

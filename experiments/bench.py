@@ -22,36 +22,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
-import subprocess
 import sys
-import time
 
 import numpy as np
 
 from experiments._cli import Parser, UsageError
-
-
-def _peak_rss_mb() -> float:
-    """Peak resident memory of this process. Linux's VmHWM belongs to the address space, so a child
-    started by `exec` gets its own; ru_maxrss (the fallback) would carry the parent's peak over."""
-    try:
-        with open("/proc/self/status") as status:
-            for line in status:
-                if line.startswith("VmHWM:"):
-                    return int(line.split()[1]) / 1024.0  # kB
-    except OSError:
-        pass
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
-
-
-def _setup(modes):
-    import jax
-
-    from orbital_jax import Params, num_steps_for, survey, worlds
-
-    base = Params()
-    return jax, base, num_steps_for(base), survey.make_configs(base, modes), worlds
 
 
 def _mode_params(texts: list[str]) -> dict:
@@ -62,192 +37,6 @@ def _mode_params(texts: list[str]) -> dict:
     return {key: _param_value(key, value, "--mode-param") for key, value in pairs}
 
 
-def _timed(run, repeat):
-    """(result of the last call, best and all wall times of `repeat` calls of `run`). The best time is
-    the one reported: on a shared machine the others measure the neighbours as well."""
-    walls = []
-    for _ in range(repeat):
-        started = time.perf_counter()
-        result = run()
-        walls.append(time.perf_counter() - started)
-    return result, min(walls), walls
-
-
-def bench_reference(batch, configs, count, repeat=1):
-    from orbital_jax import reference
-    from orbital_jax.campaign import world_of
-
-    def run():
-        live = 0
-        for config in configs:
-            for i in range(count):
-                live += reference.rollout(world_of(batch, i), config.params).steps
-        return live
-
-    live, wall, walls = _timed(run, repeat)
-    return {"engine": "reference", "worlds": count, "wall_s": wall, "wall_runs": walls, "live_steps": live,
-            "rate": live / wall}
-
-
-def bench_numpy(batch, configs, num_steps, repeat=1):
-    from orbital_jax import numpy_baseline
-
-    def run():
-        live, computed = 0, 0
-        for config in configs:
-            _, stats = numpy_baseline.rollout(batch, config.params, num_steps, return_stats=True)
-            live += stats["live_world_steps"]
-            computed += stats["steps"] * batch.start.shape[0]
-        return live, computed
-
-    (live, computed), wall, walls = _timed(run, repeat)
-    return {"engine": "numpy", "worlds": int(batch.start.shape[0]), "wall_s": wall, "wall_runs": walls,
-            "live_steps": live, "live_fraction": live / computed, "rate": live / wall}
-
-
-def bench_jax(make, num_worlds, configs, num_steps, devices, slots, min_slots, chunk, repeat=1):
-    from orbital_jax import survey
-
-    kw = dict(chunk=chunk, progress=False, slots=slots, min_slots=min_slots, devices=devices)
-    started = time.perf_counter()
-    survey.run(make, num_worlds, configs, num_steps, **kw)
-    first = time.perf_counter() - started
-
-    def run():
-        stats = {}
-        survey.run(make, num_worlds, configs, num_steps, stats=stats, **kw)
-        return stats
-
-    stats, wall, walls = _timed(run, repeat)
-    return {"engine": f"jax x{devices} device(s)", "worlds": num_worlds, "devices": devices, "slots": slots,
-            "min_slots": min_slots,
-            "compile_s": first - walls[0], "wall_s": wall, "wall_runs": walls, "live_steps": stats["live_steps"],
-            "live_fraction": stats["live_steps"] / stats["slot_steps"], "rate": stats["live_steps"] / wall}
-
-
-def process_child(args) -> None:
-    """One of `bench_processes`' processes (pinned to its core by `main`): compile on its share, say
-    "ready", wait for the parent's go, then time its runs and print them as JSON."""
-    jax, base, num_steps, configs, worlds = _setup(args.modes.split(","))
-    from orbital_jax import survey
-    from orbital_jax.parallel import world_share
-
-    mine = world_share(args.worlds, args.processes, args.process_child)
-    batch = jax.tree.map(np.asarray, worlds.generate(0, mine, "paper", args.obstacles, base))
-    row = {}
-    if len(mine):
-        row = bench_jax(survey.slicer(batch), len(mine), configs, num_steps, 1, args.slots, args.min_slots,
-                        args.chunk, 1)  # the compile
-    print("ready", flush=True)
-    if not sys.stdin.readline():  # the parent is gone
-        return
-    if len(mine):
-        row = bench_jax(survey.slicer(batch), len(mine), configs, num_steps, 1, args.slots, args.min_slots,
-                        args.chunk, args.repeat) | {"compile_s": row["compile_s"]}
-    print(json.dumps(row | {"peak_rss_mb": _peak_rss_mb()}), flush=True)
-
-
-def bench_processes(args, count: int) -> dict:
-    """The JAX survey as `--processes` processes pinned one per core, each on its share of the worlds
-    (what `orbital-survey --processes` runs). All compile first; then they time their runs at the same
-    time, and each repeat's wall time is that of the slowest process."""
-    cores = sorted(os.sched_getaffinity(0))[:count]
-    flags = ["--worlds", str(args.worlds), "--modes", args.modes, "--obstacles", str(args.obstacles),
-             "--slots", str(args.slots), "--min-slots", str(args.min_slots), "--chunk", str(args.chunk),
-             "--repeat", str(args.repeat), "--processes", str(len(cores))]
-    children = [subprocess.Popen([sys.executable, "-m", "experiments.bench", *flags, "--process-child", str(rank),
-                                  "--pin-core", str(core)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-                for rank, core in enumerate(cores)]
-    try:
-        for c in children:
-            if c.stdout.readline().strip() != "ready":
-                raise RuntimeError("a benchmark process failed before it was ready")
-        for c in children:
-            c.stdin.write("go\n")
-            c.stdin.flush()
-        rows = [json.loads(c.stdout.readline()) for c in children]
-    finally:
-        for c in children:
-            if c.poll() is None:
-                c.kill()
-            c.wait()
-    rows = [r for r in rows if "wall_runs" in r]
-    walls = [max(r["wall_runs"][i] for r in rows) for i in range(args.repeat)]
-    live, slot_steps = sum(r["live_steps"] for r in rows), sum(r["live_steps"] / r["live_fraction"] for r in rows)
-    return {"engine": f"jax x{len(cores)} pinned process(es)", "worlds": args.worlds, "processes": len(cores),
-            "slots": args.slots, "min_slots": args.min_slots, "compile_s": max(r["compile_s"] for r in rows),
-            "wall_s": min(walls), "wall_runs": walls, "live_steps": live, "live_fraction": live / slot_steps,
-            "rate": live / min(walls), "peak_rss_mb": max(r["peak_rss_mb"] for r in rows)}
-
-
-def scaling_child(num_worlds: int, modes, slots, min_slots, chunk) -> dict:
-    """One size of the scaling table (run in its own process)."""
-    jax, base, num_steps, configs, worlds = _setup(modes)
-    from orbital_jax import survey
-
-    devices = len(jax.local_devices())
-    stats = {}
-    started = time.perf_counter()
-    results = survey.run(lambda idx: worlds.generate(0, idx, "paper", 25, base), num_worlds, configs,
-                         num_steps, chunk=chunk, progress=False, slots=slots, min_slots=min_slots, devices=devices,
-                         stats=stats)
-    wall = time.perf_counter() - started
-    return {"worlds": num_worlds, "configs": len(configs), "devices": devices, "wall_s": wall,
-            "live_steps": stats["live_steps"], "live_fraction": stats["live_steps"] / stats["slot_steps"],
-            "rate": stats["live_steps"] / wall, "peak_rss_mb": _peak_rss_mb(),
-            "reach_rate": float(results["reached"].mean())}
-
-
-def bench_command(sizes: list[int], flags: list[str], repeat: int = 1) -> dict:
-    """The whole `orbital-survey` command (both default modes, paper worlds), at each of `sizes` worlds
-    in a fresh process, timed from start to exit; and its marginal rate between the smallest and largest
-    size: (live world-steps at the largest − at the smallest) / (wall at the largest − at the smallest),
-    what each further world costs, start-up and compilation cancelling out. The programs are loaded from
-    a private persistent cache, warmed by a first untimed run, as a user's second run loads them."""
-    import csv
-    import shutil
-    import tempfile
-
-    cache = tempfile.mkdtemp(prefix="orbital-bench-cache-")
-    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
-    env["ORBITAL_JAX_COMPILE_CACHE"] = cache
-
-    def once(worlds: int) -> tuple[float, int]:
-        out = tempfile.mkdtemp(prefix="orbital-bench-survey-")
-        try:
-            started = time.perf_counter()
-            done = subprocess.run([sys.executable, "-m", "experiments.survey", "--worlds", str(worlds), "--out", out,
-                                   "--no-progress", *flags], env=env, capture_output=True, text=True)
-            wall = time.perf_counter() - started
-            if done.returncode:
-                raise RuntimeError(f"orbital-survey {' '.join(flags)} failed: {done.stderr.strip()[-300:]}")
-            with open(os.path.join(out, "runs.csv"), newline="") as handle:
-                return wall, sum(int(row["steps"]) for row in csv.DictReader(handle))
-        finally:
-            shutil.rmtree(out, ignore_errors=True)
-
-    try:
-        once(sizes[0])  # compiles into the cache
-        rows = []
-        for n in sizes:
-            runs = [once(n) for _ in range(repeat)]
-            rows.append({"worlds": n, "wall_s": min(w for w, _ in runs), "wall_runs": [w for w, _ in runs],
-                         "live_steps": runs[0][1]})
-    finally:
-        shutil.rmtree(cache, ignore_errors=True)
-    small, large = rows[0], rows[-1]
-    rate = (large["live_steps"] - small["live_steps"]) / max(large["wall_s"] - small["wall_s"], 1e-9)
-    return {"engine": " ".join(["orbital-survey", *flags]), "flags": flags, "sizes": rows,
-            "marginal_rate": rate}
-
-
-def _table(rows, keys) -> str:
-    cells = [[f"{r.get(k, ''):.4g}" if isinstance(r.get(k), float) else str(r.get(k, "")) for k in keys]
-             for r in rows]
-    widths = [max(14, len(k), *(len(row[i]) for row in cells)) for i, k in enumerate(keys)]
-    return "\n".join("  ".join(f"{c:>{w}}" for c, w in zip(line, widths)) for line in [list(keys), *cells])
-
-
 def _counts(flag: str, text: str) -> list[int]:
     try:
         counts = [int(v) for v in text.split(",") if v.strip()]
@@ -256,38 +45,6 @@ def _counts(flag: str, text: str) -> list[int]:
     if any(n < 1 for n in counts):
         raise UsageError(f"{flag} {text}: counts must be at least 1")
     return counts
-
-
-def mode_table(make, num_worlds, modes, num_steps, devices, slots, min_slots, chunk, repeat,
-               base=None) -> list[dict]:
-    """The JAX survey timed for each mode alone (`bench_jax` rows, with the mode), on the params `base`
-    (default the defaults; `--mode-param`)."""
-    from orbital_jax import Params, survey
-
-    rows = []
-    for mode in modes:
-        row = bench_jax(make, num_worlds, survey.make_configs(base or Params(), [mode]), num_steps, devices, slots,
-                        min_slots, chunk, repeat)
-        rows.append({"mode": mode, **row})
-    return rows
-
-
-def slot_sweep(make, num_worlds, configs, num_steps, slot_counts, chunk, repeat) -> list[dict]:
-    """Time per computed slot-step of the 1-device survey at each slot count, kept fixed (no halving). On
-    a CPU the time of a step is a fixed kernel-launch cost plus a cost per slot; the sweep shows both
-    (docs/benchmarks.md)."""
-    rows = []
-    for slots in slot_counts:
-        row = bench_jax(make, num_worlds, configs, num_steps, 1, slots, None, chunk, repeat)
-        row.pop("compile_s")  # the sweep is about the cost of a step; compile times are the main rows'
-        slot_steps = row["live_steps"] / row["live_fraction"]
-        row.update(us_per_slot_step=1e6 * row["wall_s"] / slot_steps,
-                   us_per_step=1e6 * row["wall_s"] / (slot_steps / slots),
-                   us_per_live_step=1e6 * row["wall_s"] / row["live_steps"])
-        rows.append(row)
-        print(_table(rows[-1:], ["slots", "wall_s", "us_per_step", "us_per_slot_step", "us_per_live_step",
-                                 "live_fraction"]))
-    return rows
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -338,6 +95,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    from orbital_jax import bench
     from orbital_jax.parallel import pin_to_core, use_all_cpu_cores
 
     p = build_parser()
@@ -361,15 +119,15 @@ def main(argv=None) -> int:
         return 2
     use_all_cpu_cores()
     if args.process_child is not None:
-        process_child(args)
+        bench.process_child(args)
         return 0
     if args.scaling_child:
-        print(json.dumps(scaling_child(args.scaling_child, args.scaling_modes.split(","), args.slots,
-                                       args.min_slots, args.chunk)))
+        print(json.dumps(bench.scaling_child(args.scaling_child, args.scaling_modes.split(","), args.slots,
+                                             args.min_slots, args.chunk)))
         return 0
 
     try:
-        jax, base, num_steps, configs, worlds = _setup(args.modes.split(","))
+        jax, base, num_steps, configs, worlds = bench.setup(args.modes.split(","))
         table_modes = [m for m in args.mode_table.split(",") if m]
         from orbital_jax import survey
         from orbital_jax.planners.orbital import Orbital
@@ -387,18 +145,18 @@ def main(argv=None) -> int:
     batch = jax.tree.map(np.asarray, worlds.generate(0, np.arange(args.worlds), "paper", args.obstacles, base))
     make = lambda idx: jax.tree.map(lambda a: a[idx], batch)  # noqa: E731
     devices = len(jax.local_devices())
-    rows = [bench_reference(batch, configs, min(args.reference_worlds, args.worlds), args.repeat)]
-    rows[-1]["peak_rss_mb"] = _peak_rss_mb()
-    rows.append(bench_numpy(batch, configs, num_steps, args.repeat))
-    rows[-1]["peak_rss_mb"] = _peak_rss_mb()
+    rows = [bench.bench_reference(batch, configs, min(args.reference_worlds, args.worlds), args.repeat)]
+    rows[-1]["peak_rss_mb"] = bench.peak_rss_mb()
+    rows.append(bench.bench_numpy(batch, configs, num_steps, args.repeat))
+    rows[-1]["peak_rss_mb"] = bench.peak_rss_mb()
     for d in sorted({1, devices}):
-        rows.append(bench_jax(make, args.worlds, configs, num_steps, d, args.slots, args.min_slots, args.chunk,
-                              args.repeat))
-        rows[-1]["peak_rss_mb"] = _peak_rss_mb()
+        rows.append(bench.bench_jax(make, args.worlds, configs, num_steps, d, args.slots, args.min_slots,
+                                    args.chunk, args.repeat))
+        rows[-1]["peak_rss_mb"] = bench.peak_rss_mb()
     processes = args.processes or cores
     one_core = None
     if processes > 1 and jax.default_backend() == "cpu":  # one process on one core, then one per core
-        one_core, many = (bench_processes(args, count) for count in (1, processes))
+        one_core, many = (bench.bench_processes(args, count) for count in (1, processes))
         rows += [one_core, many]
     best = max(r["rate"] for r in rows[2:])
     report = {
@@ -410,37 +168,27 @@ def main(argv=None) -> int:
         # NumPy runs on one core: the same comparison core for core
         "ratio_jax_numpy_one_core": one_core["rate"] / rows[1]["rate"] if one_core else None,
     }
-    print(_table(rows, ["engine", "worlds", "compile_s", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))
+    print(bench.table(rows, ["engine", "worlds", "compile_s", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))
     if one_core:
         print(f"JAX / NumPy on one core each: {report['ratio_jax_numpy_one_core']:.1f}x")
     print(f"JAX / NumPy: {report['ratio_jax_numpy']:.1f}x   JAX / reference: {report['ratio_jax_reference']:.0f}x"
           f"   ({report['device_kind']}, {devices} device(s), {args.slots} slots per device, "
           f"halved down to {args.min_slots})")
     if table_modes:
-        report["mode_table"] = mode_table(make, args.worlds, table_modes, num_steps, devices, args.slots,
-                                          args.min_slots, args.chunk, args.repeat, table_base)
+        report["mode_table"] = bench.mode_table(make, args.worlds, table_modes, num_steps, devices, args.slots,
+                                                args.min_slots, args.chunk, args.repeat, table_base)
         report["mode_params"] = args.mode_param
-        print(_table(report["mode_table"], ["mode", "worlds", "compile_s", "wall_s", "rate", "live_fraction"]))
+        print(bench.table(report["mode_table"], ["mode", "worlds", "compile_s", "wall_s", "rate", "live_fraction"]))
     if sweep:
-        report["slot_sweep"] = slot_sweep(make, args.worlds, configs, num_steps, sweep, args.chunk, args.repeat)
+        report["slot_sweep"] = bench.slot_sweep(make, args.worlds, configs, num_steps, sweep, args.chunk,
+                                                args.repeat)
     if sizes:
-        scaling = []
-        for n in sizes:
-            cmd = [sys.executable, "-m", "experiments.bench", "--scaling-child", str(n), "--scaling-modes",
-                   args.scaling_modes, "--slots", str(args.slots), "--min-slots", str(args.min_slots), "--chunk", str(args.chunk)]
-            done = subprocess.run(cmd, capture_output=True, text=True, check=True)
-            scaling.append(json.loads(done.stdout.strip().splitlines()[-1]))
-            print(_table(scaling[-1:], ["worlds", "configs", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))
-        report["scaling"] = scaling
+        report["scaling"] = bench.scaling_table(sizes, args.scaling_modes, args.slots, args.min_slots, args.chunk)
     if command_sizes:
-        layouts = [[], ["--processes", "1"]] + ([["--processes", str(cores)]] if cores > 1 else [])
-        report["command"] = [bench_command(command_sizes, layout + oracle, args.repeat)
-                             for oracle in ([], ["--no-oracle"]) for layout in layouts]
-        for row in report["command"]:
-            row["share_of_best_loop"] = row["marginal_rate"] / best
+        report["command"] = bench.command_table(command_sizes, cores, args.repeat, best)
         print(f"the whole command, marginal rate between {command_sizes[0]} and {command_sizes[1]} worlds, "
               f"beside the best loop ({best:.3g} live world-steps/s):")
-        print(_table(report["command"], ["engine", "marginal_rate", "share_of_best_loop"]))
+        print(bench.table(report["command"], ["engine", "marginal_rate", "share_of_best_loop"]))
     if args.out:
         from orbital_jax.report import write_atomic
 

@@ -44,18 +44,6 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-FIGURE_FILES = (
-    "fig03_reactive_vs_orbital.png",
-    "fig05_limit_cycles.png",
-    "fig06_areas.png",
-    "fig07_rule2.png",
-    "fig08_u_shape.png",
-    "fig09_rule3.png",
-    "fig10_lyapunov.png",
-    "fig11_reactive_vs_orbital.png",
-)
-
-
 def _check_out(out: str) -> None:
     if os.path.exists(out) and not os.path.isdir(out):
         raise UsageError(f"--out {out}: exists and is not a folder")
@@ -65,65 +53,6 @@ def _check_out(out: str) -> None:
         raise UsageError(f"--out {out}: cannot create ({error.strerror})") from None
     if not os.access(out, os.W_OK):
         raise UsageError(f"--out {out}: not writable")
-
-
-def paper_figures(out: str, quick: bool = False) -> list[str]:
-    """Figures 3, 5–11 into `out`; returns the written paths."""
-    from orbital_jax import Params, paper_figures, plotting, scenarios
-
-    p = Params()
-    reactive = p.replace(orbital=False)
-    specs = {  # name: (world, params); every run goes through the same compiled batch
-        "fig3a": (scenarios.fig3(p), reactive),
-        "fig3b": (scenarios.fig3(p), p),
-        "fig11a": (scenarios.fig11(p), reactive),
-        "fig11b": (scenarios.fig11(p), p),
-        "fig7a": (scenarios.fig7(p), p.replace(rule2=False)),
-        "fig7b": (scenarios.fig7(p), p),
-        "fig8": (scenarios.fig8(p), p),
-        "fig9a": (scenarios.fig9(p), p.replace(orbital=False, rule3=False)),
-        "fig9b": (scenarios.fig9(p), reactive),
-    }
-    runs = dict(zip(specs, plotting.simulate(list(specs.values()))))
-    path = lambda name: os.path.join(out, name)  # noqa: E731
-    f = FIGURE_FILES
-    written = [
-        paper_figures.save_trajectory_pair(
-            path(f[0]), [runs["fig3a"], runs["fig3b"]],
-            ["(a) Without orbital algorithm (reactive: $D_{RO} \\leq R_I$)",
-             "(b) With orbital algorithm (segment test)"],
-            "Fig. 3 — robot trajectory while anticipating or not the obstacle collision"),
-        paper_figures.save_limit_cycles(path(f[1]), n=25 if quick else 61, density=0.8 if quick else 1.4),
-        paper_figures.save_areas(path(f[2]), n=121 if quick else 301),
-        paper_figures.save_trajectory_pair(
-            path(f[3]), [runs["fig7a"], runs["fig7b"]],
-            ["(a) Rule 2 off: direction not imposed", "(b) Rule 2 on: direction kept while avoiding"],
-            "Fig. 7 — influence of Rule 2 (orbital mode, two overlapping obstacles)", controller=True),
-        paper_figures.save_controller_single(
-            path(f[4]), runs["fig8"], "Orbital mode, Rules 1–3 on",
-            "Fig. 8 — obstacles in a U shape"),
-        paper_figures.save_trajectory_pair(
-            path(f[5]), [runs["fig9a"], runs["fig9b"]],
-            ["(a) Rule 3 off ($\\xi$ = 0: $R_c = R_I$)",
-             f"(b) Rule 3 on ($R_c = R_I - \\xi$, $\\xi$ = {float(p.xi):g} m)"],
-            "Fig. 9 — trajectory oscillations (reactive activation, $D_{RO} \\leq R_I$)", controller=True,
-            time_labels=False, zoom=_around(runs["fig9a"].world, 0, 2.8)),
-        paper_figures.save_lyapunov(
-            path(f[6]), runs["fig3a"],
-            "Fig. 10 — Lyapunov functions of the two controllers along the fig. 3(a) run (reactive), "
-            f"{plotting.describe(runs['fig3a'])}"),
-        paper_figures.save_trajectory_pair(
-            path(f[7]), [runs["fig11a"], runs["fig11b"]],
-            ["(a) Without orbital algorithm (reactive)", "(b) With orbital algorithm"],
-            "Fig. 11 — 25 obstacles (world 3 of the paper family, seed 0)"),
-    ]
-    return written
-
-
-def _around(world, index: int, half: float) -> tuple[float, float, float, float]:
-    """A square box of half-width `half` metres around obstacle `index` of `world`."""
-    x, y = (float(v) for v in world.obstacles[index][:2])
-    return x - half, x + half, y - half, y + half
 
 
 def _animated_scene(args):
@@ -154,17 +83,6 @@ def _animated_scene(args):
     return args.animate, named[args.animate](Params()), Params()
 
 
-def animate(args, name: str, world, base) -> str:
-    """The run of `world` under each of --modes, side by side, into --out/animation_<name>.gif."""
-    from orbital_jax import animation, plotting
-    from orbital_jax.survey import MODES, planner_of
-
-    modes = args.modes.split(",")
-    runs = plotting.simulate([(world, base.replace(**MODES[m]), planner_of(m)) for m in modes])
-    titles = [f"{m}: {plotting.describe(r)}" for m, r in zip(modes, runs)]
-    return animation.animate(runs, titles, os.path.join(args.out, f"animation_{name}.gif"), max_frames=args.frames)
-
-
 def _run_survey(folder: str, worlds: int) -> None:
     """A small paper-family survey (orbital vs reactive) into `folder`, its table discarded."""
     run_survey_quietly(["--worlds", str(worlds), "--chunk", str(worlds), "--out", folder, "--no-progress"])
@@ -175,7 +93,7 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(argv)
         if args.survey_worlds is not None and args.survey_worlds < 1:
             raise UsageError(f"--survey-worlds must be at least 1, got {args.survey_worlds}")
-        from orbital_jax import compile_cache, plotting, report, survey_plots
+        from orbital_jax import compile_cache, paper_figures, plotting, report, survey_plots
 
         compile_cache.enable()
         data = report.load_survey(args.survey) if args.survey else None
@@ -185,14 +103,18 @@ def main(argv=None) -> int:
         print(f"orbital-figures: error: {error}", file=sys.stderr)
         return 2
     if scene is not None:
-        print(animate(args, *scene), flush=True)
+        from orbital_jax.animation import animate_modes
+
+        name, world, base = scene
+        print(animate_modes(world, base, args.modes.split(","), os.path.join(args.out, f"animation_{name}.gif"),
+                            args.frames), flush=True)
         return 0
 
     dpi = plotting.DPI
     if args.quick:
         plotting.DPI = 80  # smaller files, still several hundred pixels a side
     try:
-        for path in paper_figures(args.out, args.quick):
+        for path in paper_figures.save_all(args.out, args.quick):
             print(path, flush=True)
         if data is not None:
             paths = survey_plots.survey_plots(args.survey, dest=args.out)

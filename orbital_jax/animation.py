@@ -102,3 +102,14 @@ def animate(runs: Sequence[Run], titles: Sequence[str], path: str, fps: float = 
         os.unlink(partial)
         raise
     return path
+
+
+def animate_modes(world, base, modes: Sequence[str], path: str, max_frames: int = MAX_FRAMES) -> str:
+    """The run of `world` under each of `modes` (survey modes over the params `base`), side by side,
+    into the GIF `path`."""
+    from .plotting import describe, simulate
+    from .survey import MODES, planner_of
+
+    runs = simulate([(world, base.replace(**MODES[m]), planner_of(m)) for m in modes])
+    titles = [f"{m}: {describe(r)}" for m, r in zip(modes, runs)]
+    return animate(runs, titles, path, max_frames=max_frames)

@@ -1,4 +1,4 @@
-"""The paper's figures (figs. 3, 5–11): trajectory pairs, the limit cycles, the obstacle-frame areas, the
+"""The paper's figures (figs. 3, 5–11; `save_all` writes them all): trajectory pairs, the limit cycles, the obstacle-frame areas, the
 controller's path and the Lyapunov functions, each a `matplotlib.figure.Figure` built without pyplot
 from the blocks of `plotting` (the `plot_*` functions draw onto a given Axes, the `save_*` ones write a
 whole figure)."""
@@ -6,6 +6,7 @@ whole figure)."""
 from __future__ import annotations
 
 import math
+import os
 from typing import Sequence
 
 import jax
@@ -16,11 +17,11 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, FancyArrowPatch, Patch
 
-from . import control, orbital
+from . import control, orbital, scenarios
 from .perception import influence_radius
 from .plotting import (ATTRACTION_COLOUR, AVOIDANCE_COLOUR, Run, describe, finish_axes, plot_controller_path,
                        plot_obstacle_paths, plot_path, plot_time_labels, plot_world, plural, save_figure,
-                       world_limits)
+                       simulate, world_limits)
 from .types import Params, make_world
 
 
@@ -265,3 +266,72 @@ def save_lyapunov(path: str, run: Run, title: str) -> str:
     fig.suptitle(title, fontsize=11)
     return save_figure(fig, path)
 
+
+FIGURE_FILES = (
+    "fig03_reactive_vs_orbital.png",
+    "fig05_limit_cycles.png",
+    "fig06_areas.png",
+    "fig07_rule2.png",
+    "fig08_u_shape.png",
+    "fig09_rule3.png",
+    "fig10_lyapunov.png",
+    "fig11_reactive_vs_orbital.png",
+)
+
+
+def save_all(out: str, quick: bool = False) -> list[str]:
+    """Figures 3, 5–11 into `out` (the files of FIGURE_FILES); returns the written paths. Every run goes
+    through one compiled batch (`plotting.simulate`)."""
+    p = Params()
+    reactive = p.replace(orbital=False)
+    specs = {  # name: (world, params); every run goes through the same compiled batch
+        "fig3a": (scenarios.fig3(p), reactive),
+        "fig3b": (scenarios.fig3(p), p),
+        "fig11a": (scenarios.fig11(p), reactive),
+        "fig11b": (scenarios.fig11(p), p),
+        "fig7a": (scenarios.fig7(p), p.replace(rule2=False)),
+        "fig7b": (scenarios.fig7(p), p),
+        "fig8": (scenarios.fig8(p), p),
+        "fig9a": (scenarios.fig9(p), p.replace(orbital=False, rule3=False)),
+        "fig9b": (scenarios.fig9(p), reactive),
+    }
+    runs = dict(zip(specs, simulate(list(specs.values()))))
+    path = lambda name: os.path.join(out, name)  # noqa: E731
+    f = FIGURE_FILES
+    written = [
+        save_trajectory_pair(
+            path(f[0]), [runs["fig3a"], runs["fig3b"]],
+            ["(a) Without orbital algorithm (reactive: $D_{RO} \\leq R_I$)",
+             "(b) With orbital algorithm (segment test)"],
+            "Fig. 3 — robot trajectory while anticipating or not the obstacle collision"),
+        save_limit_cycles(path(f[1]), n=25 if quick else 61, density=0.8 if quick else 1.4),
+        save_areas(path(f[2]), n=121 if quick else 301),
+        save_trajectory_pair(
+            path(f[3]), [runs["fig7a"], runs["fig7b"]],
+            ["(a) Rule 2 off: direction not imposed", "(b) Rule 2 on: direction kept while avoiding"],
+            "Fig. 7 — influence of Rule 2 (orbital mode, two overlapping obstacles)", controller=True),
+        save_controller_single(
+            path(f[4]), runs["fig8"], "Orbital mode, Rules 1–3 on",
+            "Fig. 8 — obstacles in a U shape"),
+        save_trajectory_pair(
+            path(f[5]), [runs["fig9a"], runs["fig9b"]],
+            ["(a) Rule 3 off ($\\xi$ = 0: $R_c = R_I$)",
+             f"(b) Rule 3 on ($R_c = R_I - \\xi$, $\\xi$ = {float(p.xi):g} m)"],
+            "Fig. 9 — trajectory oscillations (reactive activation, $D_{RO} \\leq R_I$)", controller=True,
+            time_labels=False, zoom=_around(runs["fig9a"].world, 0, 2.8)),
+        save_lyapunov(
+            path(f[6]), runs["fig3a"],
+            "Fig. 10 — Lyapunov functions of the two controllers along the fig. 3(a) run (reactive), "
+            f"{describe(runs['fig3a'])}"),
+        save_trajectory_pair(
+            path(f[7]), [runs["fig11a"], runs["fig11b"]],
+            ["(a) Without orbital algorithm (reactive)", "(b) With orbital algorithm"],
+            "Fig. 11 — 25 obstacles (world 3 of the paper family, seed 0)"),
+    ]
+    return written
+
+
+def _around(world, index: int, half: float) -> tuple[float, float, float, float]:
+    """A square box of half-width `half` metres around obstacle `index` of `world`."""
+    x, y = (float(v) for v in world.obstacles[index][:2])
+    return x - half, x + half, y - half, y + half

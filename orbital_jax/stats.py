@@ -3,6 +3,8 @@ bootstrap interval, and the failure types."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 OSCILLATION_SWITCHES = 20  # a timed-out run with at least this many controller switches is "oscillating"
@@ -110,3 +112,12 @@ def spl(success: np.ndarray, path_length: np.ndarray, shortest: np.ndarray, pass
         return None
     s, p, l = success[passable], path_length[passable], shortest[passable]
     return float(np.mean(np.where(s, l / np.maximum(np.maximum(p, l), 1e-12), 0.0)))
+
+
+def wilson(rate: float, n: int, z: float = 1.96) -> tuple[float, float]:
+    """95 % Wilson score interval of a rate observed on n worlds."""
+    if n == 0:
+        return math.nan, math.nan
+    centre = (rate + z * z / (2 * n)) / (1 + z * z / n)
+    half = z * math.sqrt(rate * (1 - rate) / n + z * z / (4 * n * n)) / (1 + z * z / n)
+    return centre - half, centre + half

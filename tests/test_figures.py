@@ -20,12 +20,12 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.text import Text  # noqa: E402
 
 from experiments import figures  # noqa: E402
-from orbital_jax import Params, plotting, report, scenarios, survey_plots  # noqa: E402
+from orbital_jax import Params, paper_figures, plotting, report, scenarios, survey_plots  # noqa: E402
 from outputs import one_error_line  # noqa: E402
 
 EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_worlds.json")
 
-EXPECTED = figures.FIGURE_FILES + report.SURVEY_FILES
+EXPECTED = paper_figures.FIGURE_FILES + report.SURVEY_FILES
 
 
 @pytest.fixture(scope="module")

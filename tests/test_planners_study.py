@@ -5,7 +5,8 @@ from __future__ import annotations
 import pytest
 
 import orbital_jax as oj
-from experiments import planners
+from experiments import planners as planners_cli
+from orbital_jax.studies import planners
 from outputs import one_error_line
 
 
@@ -49,4 +50,4 @@ def test_a_local_minimum_ends_at_rest_and_a_short_run_does_not():
                                           (["--modes", "apf"], "needs orbital"),
                                           (["--plots-only"], "no survey to plot")])
 def test_bad_input_is_one_line(tmp_path, capsys, argv, expect):
-    one_error_line(planners.main(["--out", str(tmp_path / "out"), *argv]), capsys, expect)
+    one_error_line(planners_cli.main(["--out", str(tmp_path / "out"), *argv]), capsys, expect)

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from experiments import plus
+from experiments import plus as plus_cli
+from orbital_jax.studies import plus
 from outputs import one_error_line
 
 
@@ -48,7 +49,7 @@ def test_group_shapes_reports_group_sizes_and_how_often_a_shape_holds_an_end():
 @pytest.mark.parametrize("argv, expect", [(["--worlds", "0"], "--worlds and --ablation-worlds must be at least 1"),
                                           (["--plots-only"], "no survey to plot")])
 def test_bad_input_is_one_line(tmp_path, capsys, argv, expect):
-    one_error_line(plus.main(["--out", str(tmp_path / "out"), "--figures", str(tmp_path / "fig"), *argv]),
+    one_error_line(plus_cli.main(["--out", str(tmp_path / "out"), "--figures", str(tmp_path / "fig"), *argv]),
                    capsys, expect)
 
 
@@ -61,9 +62,9 @@ def test_a_survey_of_other_modes_or_without_runs_is_one_line(tmp_path, capsys):
         (out / study).mkdir(parents=True)
         (out / study / "summary.json").write_text(json.dumps({"configs": {}, "paired": {}}))
     argv = ["--out", str(out), "--figures", str(tmp_path / "fig"), "--plots-only"]
-    one_error_line(plus.main(argv), capsys, "has no mode 'orbital-plus'")
+    one_error_line(plus_cli.main(argv), capsys, "has no mode 'orbital-plus'")
     (out / "targets-paper" / "summary.json").write_text("{not json")
-    one_error_line(plus.main(argv), capsys, "not a survey summary")
+    one_error_line(plus_cli.main(argv), capsys, "not a survey summary")
 
 
 def test_a_mode_without_successes_shows_a_dash_for_its_time():

@@ -6,18 +6,19 @@ import math
 
 import pytest
 
-from experiments import reproduction
-from orbital_jax import Params
+from experiments import reproduction as reproduction_cli
+from orbital_jax.studies import reproduction
+from orbital_jax import Params, stats
 from orbital_jax.worldfile import dumps, loads
 from outputs import one_error_line
 
 
 def test_wilson_interval_holds_the_rate_and_narrows_with_n():
-    lo, hi = reproduction.wilson(0.7, 100)
+    lo, hi = stats.wilson(0.7, 100)
     assert lo < 0.7 < hi
-    lo2, hi2 = reproduction.wilson(0.7, 10000)
+    lo2, hi2 = stats.wilson(0.7, 10000)
     assert lo < lo2 < 0.7 < hi2 < hi
-    assert reproduction.wilson(1.0, 50)[1] == pytest.approx(1.0) and reproduction.wilson(1.0, 50)[0] < 1.0
+    assert stats.wilson(1.0, 50)[1] == pytest.approx(1.0) and stats.wilson(1.0, 50)[0] < 1.0
 
 
 def test_single_obstacle_worlds_put_one_obstacle_on_or_beside_the_segment():
@@ -53,5 +54,5 @@ def test_curve_table_has_one_row_per_point(tmp_path):
 @pytest.mark.parametrize("argv, expect", [(["--worlds", "0"], "--worlds must be at least 1"),
                                           (["--plots-only"], "no survey to plot")])
 def test_bad_input_is_one_line(tmp_path, capsys, argv, expect):
-    one_error_line(reproduction.main(["--out", str(tmp_path / "out"), "--figures", str(tmp_path / "fig"), *argv]),
+    one_error_line(reproduction_cli.main(["--out", str(tmp_path / "out"), "--figures", str(tmp_path / "fig"), *argv]),
                    capsys, expect)

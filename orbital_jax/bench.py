@@ -1,0 +1,284 @@
+"""The timings of orbital-bench: the plain reference, the NumPy baseline and the compiled JAX survey on the
+same worlds, the survey as pinned processes, its scaling with the world count (a fresh process per size),
+and the whole `orbital-survey` command's marginal rate.
+
+Rates are live world-steps per second: periods of worlds not yet finished, whatever the engine computed
+besides. Each timing is repeated and the best run is reported (all are kept): on a shared machine the
+slower runs also measure the neighbours. Compile time is the first call's time less the first timed call's.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import resource
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+BENCH_MODULE = "experiments.bench"  # the command whose hidden flags run a benchmark's child processes
+
+
+def peak_rss_mb() -> float:
+    """Peak resident memory of this process. Linux's VmHWM belongs to the address space, so a child
+    started by `exec` gets its own; ru_maxrss (the fallback) would carry the parent's peak over."""
+    try:
+        with open("/proc/self/status") as status:
+            for line in status:
+                if line.startswith("VmHWM:"):
+                    return int(line.split()[1]) / 1024.0  # kB
+    except OSError:
+        pass
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
+
+
+def setup(modes):
+    import jax
+
+    from orbital_jax import Params, num_steps_for, survey, worlds
+
+    base = Params()
+    return jax, base, num_steps_for(base), survey.make_configs(base, modes), worlds
+
+
+def timed(run, repeat):
+    """(result of the last call, best and all wall times of `repeat` calls of `run`). The best time is
+    the one reported: on a shared machine the others measure the neighbours as well."""
+    walls = []
+    for _ in range(repeat):
+        started = time.perf_counter()
+        result = run()
+        walls.append(time.perf_counter() - started)
+    return result, min(walls), walls
+
+
+def bench_reference(batch, configs, count, repeat=1):
+    from orbital_jax import reference
+    from orbital_jax.campaign import world_of
+
+    def run():
+        live = 0
+        for config in configs:
+            for i in range(count):
+                live += reference.rollout(world_of(batch, i), config.params).steps
+        return live
+
+    live, wall, walls = timed(run, repeat)
+    return {"engine": "reference", "worlds": count, "wall_s": wall, "wall_runs": walls, "live_steps": live,
+            "rate": live / wall}
+
+
+def bench_numpy(batch, configs, num_steps, repeat=1):
+    from orbital_jax import numpy_baseline
+
+    def run():
+        live, computed = 0, 0
+        for config in configs:
+            _, stats = numpy_baseline.rollout(batch, config.params, num_steps, return_stats=True)
+            live += stats["live_world_steps"]
+            computed += stats["steps"] * batch.start.shape[0]
+        return live, computed
+
+    (live, computed), wall, walls = timed(run, repeat)
+    return {"engine": "numpy", "worlds": int(batch.start.shape[0]), "wall_s": wall, "wall_runs": walls,
+            "live_steps": live, "live_fraction": live / computed, "rate": live / wall}
+
+
+def bench_jax(make, num_worlds, configs, num_steps, devices, slots, min_slots, chunk, repeat=1):
+    from orbital_jax import survey
+
+    kw = dict(chunk=chunk, progress=False, slots=slots, min_slots=min_slots, devices=devices)
+    started = time.perf_counter()
+    survey.run(make, num_worlds, configs, num_steps, **kw)
+    first = time.perf_counter() - started
+
+    def run():
+        stats = {}
+        survey.run(make, num_worlds, configs, num_steps, stats=stats, **kw)
+        return stats
+
+    stats, wall, walls = timed(run, repeat)
+    return {"engine": f"jax x{devices} device(s)", "worlds": num_worlds, "devices": devices, "slots": slots,
+            "min_slots": min_slots,
+            "compile_s": first - walls[0], "wall_s": wall, "wall_runs": walls, "live_steps": stats["live_steps"],
+            "live_fraction": stats["live_steps"] / stats["slot_steps"], "rate": stats["live_steps"] / wall}
+
+
+def process_child(args) -> None:
+    """One of `bench_processes`' processes (pinned to its core by `main`): compile on its share, say
+    "ready", wait for the parent's go, then time its runs and print them as JSON."""
+    jax, base, num_steps, configs, worlds = setup(args.modes.split(","))
+    from orbital_jax import survey
+    from orbital_jax.parallel import world_share
+
+    mine = world_share(args.worlds, args.processes, args.process_child)
+    batch = jax.tree.map(np.asarray, worlds.generate(0, mine, "paper", args.obstacles, base))
+    row = {}
+    if len(mine):
+        row = bench_jax(survey.slicer(batch), len(mine), configs, num_steps, 1, args.slots, args.min_slots,
+                        args.chunk, 1)  # the compile
+    print("ready", flush=True)
+    if not sys.stdin.readline():  # the parent is gone
+        return
+    if len(mine):
+        row = bench_jax(survey.slicer(batch), len(mine), configs, num_steps, 1, args.slots, args.min_slots,
+                        args.chunk, args.repeat) | {"compile_s": row["compile_s"]}
+    print(json.dumps(row | {"peak_rss_mb": peak_rss_mb()}), flush=True)
+
+
+def bench_processes(args, count: int) -> dict:
+    """The JAX survey as `--processes` processes pinned one per core, each on its share of the worlds
+    (what `orbital-survey --processes` runs). All compile first; then they time their runs at the same
+    time, and each repeat's wall time is that of the slowest process."""
+    cores = sorted(os.sched_getaffinity(0))[:count]
+    flags = ["--worlds", str(args.worlds), "--modes", args.modes, "--obstacles", str(args.obstacles),
+             "--slots", str(args.slots), "--min-slots", str(args.min_slots), "--chunk", str(args.chunk),
+             "--repeat", str(args.repeat), "--processes", str(len(cores))]
+    children = [subprocess.Popen([sys.executable, "-m", BENCH_MODULE, *flags, "--process-child", str(rank),
+                                  "--pin-core", str(core)], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                for rank, core in enumerate(cores)]
+    try:
+        for c in children:
+            if c.stdout.readline().strip() != "ready":
+                raise RuntimeError("a benchmark process failed before it was ready")
+        for c in children:
+            c.stdin.write("go\n")
+            c.stdin.flush()
+        rows = [json.loads(c.stdout.readline()) for c in children]
+    finally:
+        for c in children:
+            if c.poll() is None:
+                c.kill()
+            c.wait()
+    rows = [r for r in rows if "wall_runs" in r]
+    walls = [max(r["wall_runs"][i] for r in rows) for i in range(args.repeat)]
+    live, slot_steps = sum(r["live_steps"] for r in rows), sum(r["live_steps"] / r["live_fraction"] for r in rows)
+    return {"engine": f"jax x{len(cores)} pinned process(es)", "worlds": args.worlds, "processes": len(cores),
+            "slots": args.slots, "min_slots": args.min_slots, "compile_s": max(r["compile_s"] for r in rows),
+            "wall_s": min(walls), "wall_runs": walls, "live_steps": live, "live_fraction": live / slot_steps,
+            "rate": live / min(walls), "peak_rss_mb": max(r["peak_rss_mb"] for r in rows)}
+
+
+def scaling_child(num_worlds: int, modes, slots, min_slots, chunk) -> dict:
+    """One size of the scaling table (run in its own process)."""
+    jax, base, num_steps, configs, worlds = setup(modes)
+    from orbital_jax import survey
+
+    devices = len(jax.local_devices())
+    stats = {}
+    started = time.perf_counter()
+    results = survey.run(lambda idx: worlds.generate(0, idx, "paper", 25, base), num_worlds, configs,
+                         num_steps, chunk=chunk, progress=False, slots=slots, min_slots=min_slots, devices=devices,
+                         stats=stats)
+    wall = time.perf_counter() - started
+    return {"worlds": num_worlds, "configs": len(configs), "devices": devices, "wall_s": wall,
+            "live_steps": stats["live_steps"], "live_fraction": stats["live_steps"] / stats["slot_steps"],
+            "rate": stats["live_steps"] / wall, "peak_rss_mb": peak_rss_mb(),
+            "reach_rate": float(results["reached"].mean())}
+
+
+def bench_command(sizes: list[int], flags: list[str], repeat: int = 1) -> dict:
+    """The whole `orbital-survey` command (both default modes, paper worlds), at each of `sizes` worlds
+    in a fresh process, timed from start to exit; and its marginal rate between the smallest and largest
+    size: (live world-steps at the largest − at the smallest) / (wall at the largest − at the smallest),
+    what each further world costs, start-up and compilation cancelling out. The programs are loaded from
+    a private persistent cache, warmed by a first untimed run, as a user's second run loads them."""
+    import csv
+    import shutil
+    import tempfile
+
+    cache = tempfile.mkdtemp(prefix="orbital-bench-cache-")
+    env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
+    env["ORBITAL_JAX_COMPILE_CACHE"] = cache
+
+    def once(worlds: int) -> tuple[float, int]:
+        out = tempfile.mkdtemp(prefix="orbital-bench-survey-")
+        try:
+            started = time.perf_counter()
+            done = subprocess.run([sys.executable, "-m", "experiments.survey", "--worlds", str(worlds), "--out", out,
+                                   "--no-progress", *flags], env=env, capture_output=True, text=True)
+            wall = time.perf_counter() - started
+            if done.returncode:
+                raise RuntimeError(f"orbital-survey {' '.join(flags)} failed: {done.stderr.strip()[-300:]}")
+            with open(os.path.join(out, "runs.csv"), newline="") as handle:
+                return wall, sum(int(row["steps"]) for row in csv.DictReader(handle))
+        finally:
+            shutil.rmtree(out, ignore_errors=True)
+
+    try:
+        once(sizes[0])  # compiles into the cache
+        rows = []
+        for n in sizes:
+            runs = [once(n) for _ in range(repeat)]
+            rows.append({"worlds": n, "wall_s": min(w for w, _ in runs), "wall_runs": [w for w, _ in runs],
+                         "live_steps": runs[0][1]})
+    finally:
+        shutil.rmtree(cache, ignore_errors=True)
+    small, large = rows[0], rows[-1]
+    rate = (large["live_steps"] - small["live_steps"]) / max(large["wall_s"] - small["wall_s"], 1e-9)
+    return {"engine": " ".join(["orbital-survey", *flags]), "flags": flags, "sizes": rows,
+            "marginal_rate": rate}
+
+
+def table(rows, keys) -> str:
+    cells = [[f"{r.get(k, ''):.4g}" if isinstance(r.get(k), float) else str(r.get(k, "")) for k in keys]
+             for r in rows]
+    widths = [max(14, len(k), *(len(row[i]) for row in cells)) for i, k in enumerate(keys)]
+    return "\n".join("  ".join(f"{c:>{w}}" for c, w in zip(line, widths)) for line in [list(keys), *cells])
+
+
+def mode_table(make, num_worlds, modes, num_steps, devices, slots, min_slots, chunk, repeat,
+               base=None) -> list[dict]:
+    """The JAX survey timed for each mode alone (`bench_jax` rows, with the mode), on the params `base`
+    (default the defaults; `--mode-param`)."""
+    from orbital_jax import Params, survey
+
+    rows = []
+    for mode in modes:
+        row = bench_jax(make, num_worlds, survey.make_configs(base or Params(), [mode]), num_steps, devices, slots,
+                        min_slots, chunk, repeat)
+        rows.append({"mode": mode, **row})
+    return rows
+
+
+def slot_sweep(make, num_worlds, configs, num_steps, slot_counts, chunk, repeat) -> list[dict]:
+    """Time per computed slot-step of the 1-device survey at each slot count, kept fixed (no halving). On
+    a CPU the time of a step is a fixed kernel-launch cost plus a cost per slot; the sweep shows both
+    (docs/benchmarks.md)."""
+    rows = []
+    for slots in slot_counts:
+        row = bench_jax(make, num_worlds, configs, num_steps, 1, slots, None, chunk, repeat)
+        row.pop("compile_s")  # the sweep is about the cost of a step; compile times are the main rows'
+        slot_steps = row["live_steps"] / row["live_fraction"]
+        row.update(us_per_slot_step=1e6 * row["wall_s"] / slot_steps,
+                   us_per_step=1e6 * row["wall_s"] / (slot_steps / slots),
+                   us_per_live_step=1e6 * row["wall_s"] / row["live_steps"])
+        rows.append(row)
+        print(table(rows[-1:], ["slots", "wall_s", "us_per_step", "us_per_slot_step", "us_per_live_step",
+                                 "live_fraction"]))
+    return rows
+
+
+def scaling_table(sizes: list[int], modes: str, slots: int, min_slots: int, chunk: int) -> list[dict]:
+    """`scaling_child` at each of `sizes` worlds, each in a fresh process (its peak memory its own),
+    printed as it comes."""
+    rows = []
+    for n in sizes:
+        cmd = [sys.executable, "-m", BENCH_MODULE, "--scaling-child", str(n), "--scaling-modes", modes,
+               "--slots", str(slots), "--min-slots", str(min_slots), "--chunk", str(chunk)]
+        done = subprocess.run(cmd, capture_output=True, text=True, check=True)
+        rows.append(json.loads(done.stdout.strip().splitlines()[-1]))
+        print(table(rows[-1:], ["worlds", "configs", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))
+    return rows
+
+
+def command_table(sizes: list[int], cores: int, repeat: int, best_loop: float) -> list[dict]:
+    """`bench_command` in the command's default layout, in one process and in one per core, each with
+    and without the shortest-path oracle, with its share of `best_loop` (live world-steps/s)."""
+    layouts = [[], ["--processes", "1"]] + ([["--processes", str(cores)]] if cores > 1 else [])
+    rows = [bench_command(sizes, layout + oracle, repeat) for oracle in ([], ["--no-oracle"]) for layout in layouts]
+    for row in rows:
+        row["share_of_best_loop"] = row["marginal_rate"] / best_loop
+    return rows
