@@ -22,7 +22,7 @@ from experiments._cli import Parser, UsageError, check_out_dir
 # Random-world flags: None when not given, so that a world file given with them is an error, not ignored.
 RANDOM_WORLD_DEFAULTS = {"worlds": 1000, "family": "paper", "obstacles": 25}
 # Family parameters (worlds.FAMILY_PARAMS) and the robot's radius, which a family point sets for its runs.
-FAMILY_KEYS = ("obstacles", "r_min", "r_max", "max_overlap", "obstacle_speed", "robot_radius")
+FAMILY_KEYS = ("obstacles", "r_min", "r_max", "max_overlap", "obstacle_speed", "size", "robot_radius")
 
 
 def build_parser() -> argparse.ArgumentParser:

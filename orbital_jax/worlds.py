@@ -4,8 +4,8 @@ World i of a run is drawn from `fold_in(PRNGKey(seed), i)`, so it is the same wh
 device count, batch order or precision (x64 or not). Every family keeps the start and the target outside every circle of
 influence (an obstacle whose circle holds the target would keep the orbital controller active for ever).
 
-Families (the square is the paper's fig. 11 frame, x and y in [10, 26] m; start and target at opposite
-corners, 1 m inside):
+Families (the square is the paper's fig. 11 frame by default, x and y in [10, 26] m, side `size` = 16 m;
+start and target at opposite corners, 1 m inside; a larger `size` keeps the lower corner at (10, 10)):
 - `paper`: `obstacles` (25) obstacles, centres uniform in the square, radii uniform in [0.3, 0.8] m;
   obstacles may overlap each other, as random placement gives (our reading of §VI, see README).
 - `sparse`: the same, but no two circles of influence may overlap (`max_overlap` = 0), so fewer than
@@ -42,7 +42,7 @@ from .noise import NOISE_STREAM
 from .types import Motion, Params, World
 
 FAMILIES = ("paper", "sparse", "dense", "u-trap")
-FAMILY_PARAMS = ("obstacles", "r_min", "r_max", "max_overlap", "obstacle_speed")
+FAMILY_PARAMS = ("obstacles", "r_min", "r_max", "max_overlap", "obstacle_speed", "size")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -55,6 +55,17 @@ class Family:
     r_max: float = 0.8
     max_overlap: float = math.inf  # deepest overlap of two circles of influence [m]
     obstacle_speed: float = 0.0  # each obstacle's speed, in a random direction, reflecting at the square's border [m/s]
+    size: float = 16.0  # the side of the square [m]; start and target 1 m inside its opposite corners
+
+    @property
+    def start(self) -> tuple[float, float]:
+        """The robot's start [m], 1 m inside the square's lower corner."""
+        return (LOW + 1.0, LOW + 1.0)
+
+    @property
+    def target(self) -> tuple[float, float]:
+        """The target [m], 1 m inside the square's upper corner."""
+        return (LOW + self.size - 1.0, LOW + self.size - 1.0)
 
     @property
     def slots(self) -> int:
@@ -85,20 +96,22 @@ def make_family(name: str = "paper", **changes) -> Family:
         raise ValueError(f"obstacle radii need 0 < r_min <= r_max, got r_min = {f.r_min}, r_max = {f.r_max}")
     if not f.max_overlap >= 0:
         raise ValueError(f"max_overlap must be >= 0 (inf for no bound), got {f.max_overlap}")
-    if not 0 <= f.obstacle_speed < math.inf:
-        raise ValueError(f"obstacle_speed must be finite and >= 0, got {f.obstacle_speed}")
+    if not 4.0 <= f.size < math.inf:
+        raise ValueError(f"size must be finite and at least 4 m (start and target 1 m inside opposite corners), "
+                         f"got {f.size}")
     return dataclasses.replace(f, obstacles=int(f.obstacles), r_min=float(f.r_min), r_max=float(f.r_max),
-                               max_overlap=float(f.max_overlap), obstacle_speed=float(f.obstacle_speed))
-LOW, HIGH = 10.0, 26.0  # the square of fig. 11 [m]
-START = (LOW + 1.0, LOW + 1.0)
-TARGET = (HIGH - 1.0, HIGH - 1.0)
+                               max_overlap=float(f.max_overlap), obstacle_speed=float(f.obstacle_speed),
+                               size=float(f.size))
+
+
+LOW = 10.0  # the lower corner of the square (fig. 11's frame: [10, 26] m at the default size) [m]
 _CANDIDATES = 8  # candidate draws per slot for rejection sampling
 
 
-def _clear_of_ends(centres, radii, params: Params):
+def _clear_of_ends(centres, radii, params: Params, f: Family):
     """Candidates whose circle of influence leaves the start and the target outside (with 5 cm to spare)."""
     r_infl = params.robot_radius + radii + params.margin + 0.05
-    ends = jnp.array([START, TARGET])
+    ends = jnp.array([f.start, f.target])
     gaps = jnp.linalg.norm(centres[:, None, :] - ends[None], axis=-1)
     return jnp.all(gaps > r_infl[:, None], axis=-1)
 
@@ -110,18 +123,19 @@ def _first_accepted(accepted, centres, radii, n):
     return obstacles, accepted[order]
 
 
-def _random_obstacles(key, n, r_min, r_max, params, max_overlap):
-    """n obstacles by rejection from n·_CANDIDATES uniform draws; with a finite `max_overlap`, greedily
-    keep only candidates whose circle of influence overlaps no earlier kept one by more than it."""
+def _random_obstacles(key, n, params, f: Family):
+    """n obstacles of family f by rejection from n·_CANDIDATES uniform draws in its square; with a finite
+    `max_overlap`, greedily keep only candidates whose circle of influence overlaps no earlier kept one by
+    more than it."""
     m = n * _CANDIDATES
     k_xy, k_r = jax.random.split(key)
-    centres = jax.random.uniform(k_xy, (m, 2), minval=LOW, maxval=HIGH)
-    radii = jax.random.uniform(k_r, (m,), minval=r_min, maxval=r_max)
-    ok = _clear_of_ends(centres, radii, params)
-    if max_overlap != math.inf:
+    centres = jax.random.uniform(k_xy, (m, 2), minval=LOW, maxval=LOW + f.size)
+    radii = jax.random.uniform(k_r, (m,), minval=f.r_min, maxval=f.r_max)
+    ok = _clear_of_ends(centres, radii, params, f)
+    if f.max_overlap != math.inf:
         r_infl = params.robot_radius + radii + params.margin
         overlap = r_infl[:, None] + r_infl[None] - jnp.linalg.norm(centres[:, None] - centres[None], axis=-1)
-        too_deep = overlap > max_overlap
+        too_deep = overlap > f.max_overlap
 
         def keep(i, kept):
             clash = jnp.any(kept & too_deep[i] & (jnp.arange(m) < i))
@@ -131,13 +145,13 @@ def _random_obstacles(key, n, r_min, r_max, params, max_overlap):
     return _first_accepted(ok, centres, radii, n)
 
 
-def _u_group(key, params):
+def _u_group(key, params, f: Family):
     """Seven obstacles of radius 0.6 m in a U (three at the bottom, two on each arm) opening toward the
     start, centred near a random point of the start–target diagonal, tilted by up to ±30°."""
     k_s, k_t = jax.random.split(key)
     along = jax.random.uniform(k_s, minval=0.3, maxval=0.7)
     tilt = jax.random.uniform(k_t, minval=-math.pi / 6, maxval=math.pi / 6)
-    start, target = jnp.array(START), jnp.array(TARGET)
+    start, target = jnp.array(f.start), jnp.array(f.target)
     centre = start + along * (target - start)
     heading = jnp.arctan2(*(target - start)[::-1]) + tilt
     # U in its own frame: bottom across the way at x = +1.6, arms reaching back toward the robot.
@@ -151,11 +165,13 @@ def _u_group(key, params):
 def _u_trap(key, f: Family, params):
     k1, k2, k3 = jax.random.split(key, 3)
     n = f.slots
-    groups = jnp.concatenate([_u_group(k1, params), _u_group(k2, params)])
+    groups = jnp.concatenate([_u_group(k1, params, f), _u_group(k2, params, f)])
     groups = groups[: min(n, len(groups))]
-    rest, rest_valid = _random_obstacles(k3, n - len(groups), f.r_min, f.r_max, params, f.max_overlap) if n > len(
-        groups) else (jnp.zeros((0, 3)), jnp.zeros((0,), bool))
-    valid_groups = _clear_of_ends(groups[:, :2], groups[:, 2], params)
+    if n > len(groups):
+        rest, rest_valid = _random_obstacles(k3, n - len(groups), params, f)
+    else:
+        rest, rest_valid = jnp.zeros((0, 3)), jnp.zeros((0,), bool)
+    valid_groups = _clear_of_ends(groups[:, :2], groups[:, 2], params, f)
     return jnp.concatenate([groups, rest]), jnp.concatenate([valid_groups, rest_valid])
 
 
@@ -163,13 +179,13 @@ def _one_world(key, f: Family, params: Params) -> World:
     if f.name == "u-trap":
         obstacles, valid = _u_trap(key, f, params)
     else:
-        obstacles, valid = _random_obstacles(key, f.slots, f.r_min, f.r_max, params, f.max_overlap)
-    start, target = jnp.array(START), jnp.array(TARGET)
+        obstacles, valid = _random_obstacles(key, f.slots, params, f)
+    start, target = jnp.array(f.start), jnp.array(f.target)
     heading = jnp.arctan2(target[1] - start[1], target[0] - start[0])
     moving = None
     if f.obstacle_speed > 0:
         moving = Motion(random_velocities(key, valid, f.obstacle_speed, start.dtype),
-                        jnp.array([LOW, LOW, HIGH, HIGH], start.dtype))
+                        jnp.array([LOW, LOW, LOW + f.size, LOW + f.size], start.dtype))
     return World(start, heading, target, jnp.asarray(params.target_radius, start.dtype),
                  jnp.where(valid[:, None], obstacles, 0.0), valid,
                  jax.random.key_data(jax.random.fold_in(key, NOISE_STREAM)), moving)

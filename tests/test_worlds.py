@@ -70,7 +70,36 @@ def test_the_named_families_are_their_family_points():
 
 @pytest.mark.parametrize("changes, expect", [({"r_min": 0.9}, "0 < r_min <= r_max"), ({"r_min": 0.0}, "0 < r_min"),
                                              ({"max_overlap": -1.0}, "max_overlap must be >= 0"),
-                                             ({"obstacles": 2.5}, "whole number"), ({"size": 3}, "unknown family parameter")])
+                                             ({"obstacles": 2.5}, "whole number"), ({"size": 3}, "at least 4 m"),
+                                             ({"side": 20}, "unknown family parameter")])
 def test_bad_family_parameters_are_refused(changes, expect):
     with pytest.raises(ValueError, match=expect):
         worlds.make_family("paper", **changes)
+
+
+@pytest.mark.parametrize("family", ["paper", "u-trap"])
+def test_a_larger_square_keeps_its_worlds_inside_and_its_ends_at_the_corners(family):
+    """size = 101 m with 1000 obstacles (the paper's density): centres in [10, 111]², start and target 1 m
+    inside the corners, both outside every circle of influence; the U groups straddle the longer diagonal."""
+    f = worlds.make_family(family, obstacles=1000, size=101.0)
+    batch = _numpy(worlds.generate(1, np.arange(4), f))
+    np.testing.assert_array_equal(batch.start, np.full((4, 2), 11.0))
+    np.testing.assert_array_equal(batch.target, np.full((4, 2), 110.0))
+    centres = batch.obstacles[..., :2][batch.valid]
+    assert batch.valid.sum() > 0.99 * 4 * 1000
+    if family == "paper":
+        assert centres.min() >= 10.0 and centres.max() <= 111.0 and centres.max() > 100.0
+    else:  # the U groups lie near the diagonal, between 30 % and 70 % of the way
+        along = (batch.obstacles[:, :14, :2].mean(axis=-1) - 11.0) / 99.0
+        assert along.min() > 0.2 and along.max() < 0.8
+    for end in (batch.start, batch.target):
+        gap = np.linalg.norm(batch.obstacles[..., :2] - end[:, None], axis=-1) - _influence(batch)
+        assert np.all(gap[batch.valid] > 0)
+
+
+def test_the_default_size_is_the_paper_square():
+    default = _numpy(worlds.generate(5, np.arange(8), "paper"))
+    sized = _numpy(worlds.generate(5, np.arange(8), worlds.make_family("paper", size=16.0)))
+    for a, b in zip(jax.tree.leaves(default), jax.tree.leaves(sized)):
+        np.testing.assert_array_equal(a, b)
+    assert worlds.make_family("paper", size=30.0).changes() == {"size": 30.0}
