@@ -94,6 +94,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-oracle", dest="oracle", action="store_false",
                    help="skip the shortest collision-free path of each world (runs.csv's passable and "
                         "shortest_path, SPL and success on passable worlds)")
+    p.add_argument("--lists", default="auto", metavar="auto|off|K",
+                   help="candidate lists: each step reads only the obstacles that can matter until the next "
+                        "rebuild, with the same results (docs/reference.md); auto (default): a capacity from "
+                        "the family, used where it is below the obstacle slots; off: every slot every period; "
+                        "K: that capacity")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--coordinator", metavar="HOST:PORT", help="multi-process run: address of process 0")
     p.add_argument("--num-processes", type=int, default=1, help="multi-process run: number of processes")
@@ -160,6 +165,8 @@ def _configure(args):
         raise UsageError(f"--chunk must be at least 1, got {args.chunk}")
     if args.slots < 1 or args.min_slots < 1:
         raise UsageError(f"--slots and --min-slots must be at least 1, got {args.slots} and {args.min_slots}")
+    if args.lists not in ("auto", "off") and not (args.lists.isdigit() and int(args.lists) >= 1):
+        raise UsageError(f"--lists {args.lists}: expected auto, off or a capacity of at least 1")
     import jax
 
     available = len(jax.local_devices())
@@ -209,7 +216,7 @@ def _options(args):
 
     return Options(chunk=args.chunk, slots=args.slots, min_slots=args.min_slots, devices=args.devices,
                    dtype=np.float64 if args.x64 else np.float32, oracle=args.oracle,
-                   progress=not args.no_progress)
+                   progress=not args.no_progress, lists=args.lists if args.lists in ("auto", "off") else int(args.lists))
 
 
 def _worlds_block(args, plan) -> dict:

@@ -23,7 +23,8 @@ from .types import Params, World
 @dataclasses.dataclass(frozen=True)
 class Options:
     """How a plan runs: the compiled chunk (worlds per chunk, slots per device halved down to
-    `min_slots`, devices), the precision, whether the shortest-path oracle runs, a progress bar."""
+    `min_slots`, devices), the precision, whether the shortest-path oracle runs, a progress bar, and the
+    candidate lists (`Plan.list_capacities`: "auto", "off" or a capacity)."""
 
     chunk: int = 1024
     slots: int = 256
@@ -32,6 +33,7 @@ class Options:
     dtype: type = np.float32
     oracle: bool = True
     progress: bool = True
+    lists: str | int = "auto"
 
 
 @dataclasses.dataclass(frozen=True)
@@ -56,6 +58,24 @@ class Plan:
 
     def group_params(self, g: int) -> Params:
         return self.configs[self.groups[g][0]].params
+
+    def list_capacities(self, g: int, lists: str | int) -> dict | None:
+        """The candidate-list capacity of group g's orbital and reactive configurations (`survey.run`'s
+        `lists`): `lists` itself for both when a number, None when "off"; with "auto", from the group's
+        family (`neighbours.capacity_for`) where that is at most half its slots (below, the rebuilds and
+        a program of its own cost more than the slots saved), and None for a world file."""
+        from .neighbours import capacity_for
+        from .survey import REFILL_EVERY
+
+        family = self.families[g]
+        if lists == "off" or (lists == "auto" and family is None):
+            return None
+        if lists != "auto":
+            return {True: int(lists), False: int(lists)}
+        density = family.obstacles / family.size ** 2
+        capacities = {orbital: capacity_for(family.slots, density, family.size, family.r_max, self.group_params(g),
+                                            orbital, REFILL_EVERY) for orbital in (True, False)}
+        return {orbital: k for orbital, k in capacities.items() if 2 * k <= family.slots} or None
 
 
 def make_plan(base: Params, modes: Sequence[str], sweep: dict, points: Sequence[tuple], seed: int,
@@ -151,7 +171,7 @@ def fingerprint(plan: Plan, options: Options, processes: int | None = None) -> d
             "dtype": np.dtype(options.dtype).name, "chunk": options.chunk,
             "processes": jax.process_count() if processes is None else processes,
             "jax_version": jax.__version__, "backend": jax.default_backend(),
-            "oracle": options.oracle,
+            "oracle": options.oracle, "lists": options.lists,
             "world_ids": hashlib.sha256(np.asarray(plan.world_ids, np.int64).tobytes()).hexdigest()}
 
 
@@ -194,7 +214,8 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
                     part = run(lambda idx, g=g, piece=piece: plan.world_chunk(piece[idx], g), len(piece),
                                [plan.configs[c] for c in members], plan.num_steps, chunk=options.chunk,
                                dtype=options.dtype, progress=False, slots=options.slots,
-                               min_slots=options.min_slots, devices=options.devices, stats=stats)
+                               min_slots=options.min_slots, devices=options.devices, stats=stats,
+                               lists=plan.list_capacities(g, options.lists))
                     if options.oracle:
                         part |= _oracle(plan, piece, g, options.chunk, len(members))
                     load["compile_s"] = load.get("compile_s", 0.0) + stats.pop("compile_s", 0.0)

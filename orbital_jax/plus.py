@@ -67,15 +67,6 @@ def geometry(world: World, params: Params) -> Geometry:
     return Geometry(group=label, margin=jnp.minimum(params.margin, jnp.min(room, axis=1)))
 
 
-def no_geometry(world: World, params: Params) -> Geometry:
-    """What `geometry` stands in for when no mechanism uses it: every obstacle its own group, the paper's
-    margin."""
-    n = world.valid.shape[0]
-    index = jnp.arange(n, dtype=jnp.int32).reshape((n,) + (1,) * (world.valid.ndim - 1))
-    margin = jnp.broadcast_to(params.margin, world.valid.shape).astype(world.obstacles.dtype)
-    return Geometry(group=jnp.broadcast_to(index, world.valid.shape), margin=margin)
-
-
 def tangent_point_cost(p, target, centre, radius):
     """Length of the way p → q → T past a disc (centre, radius) on each side, q the tangent point from p
     (the way leaves the disc on its left, turning clockwise round it, or on its right); both the length

@@ -24,6 +24,9 @@ NUMBER_COLUMNS = ("time_to_target", "collision_time", "path_length", "min_cleara
                   "time_avoiding", "final_distance", "abs_w", "abs_dw", "penetration", "steps")
 # The passability oracle's columns (orbital_jax.oracle), written when a run computed them.
 ORACLE_COLUMNS = ("passable", "shortest_path")
+# Written when a run used candidate lists (`neighbours`): 1 where the job's list failed it (it overflowed,
+# or the run outran its skin) and its chunk was recomputed with the full pass.
+LIST_COLUMNS = ("list_overflow",)
 SURVEY_OUTPUTS = ("runs.csv", "summary.json", "failures.json")
 # The survey plots (`survey_plots`), written into the folder with --plots.
 SURVEY_FILES = ("survey_time_to_target.png", "survey_gain.png", "survey_outcomes.png", "survey_failures.png")
@@ -177,7 +180,7 @@ def write_survey(out: str, plan, results: dict, summary: dict, plots: bool = Fal
 def _cells(name: str, column: np.ndarray) -> list[str]:
     """The runs.csv cells of one result column (one configuration's worlds), formatted column-wise: a
     million-world table is written in seconds."""
-    if name in OUTCOME_COLUMNS or name in ("passable", "switches", "steps"):
+    if name in OUTCOME_COLUMNS or name in ("passable", "switches", "steps", "list_overflow"):
         return [str(v) for v in column.astype(np.int64).tolist()]
     values = column.astype(np.float64).tolist()
     if name == "shortest_path":  # inf: no collision-free path
@@ -193,7 +196,7 @@ def runs_header(configs: Sequence[Config], results: dict) -> list[str]:
 
 
 def _columns(results: dict) -> tuple[str, ...]:
-    return OUTCOME_COLUMNS + NUMBER_COLUMNS + tuple(n for n in ORACLE_COLUMNS if n in results)
+    return OUTCOME_COLUMNS + NUMBER_COLUMNS + tuple(n for n in ORACLE_COLUMNS + LIST_COLUMNS if n in results)
 
 
 def config_rows(config: Config, c: int, results: dict, world_ids: np.ndarray):
@@ -262,7 +265,7 @@ def differences(new: list[dict], baseline: list[dict], time_tol: float = 0.5,
     changed outcome, or a time to target that moved by more than max(time_tol seconds, rel_tol × baseline).
     Rows are matched on every non-metric column; a row in one table only has the column "row" and the
     values "missing" / "present"."""
-    metric = set(OUTCOME_COLUMNS) | set(NUMBER_COLUMNS) | set(ORACLE_COLUMNS)
+    metric = set(OUTCOME_COLUMNS) | set(NUMBER_COLUMNS) | set(ORACLE_COLUMNS) | set(LIST_COLUMNS)
 
     def key(row):
         return tuple((k, v) for k, v in row.items() if k not in metric)

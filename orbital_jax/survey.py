@@ -23,6 +23,7 @@ import numpy as np
 from jax.sharding import PartitionSpec as P
 from tqdm.auto import tqdm
 
+from . import neighbours
 from .metrics import outcome
 from .simulate import finished, init_state, noise_for, planner_for, step
 from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, PLUS_MECHANISMS, Params, World, num_steps_for
@@ -189,11 +190,12 @@ def slot_widths(slots: int, min_slots: int | None = None) -> tuple[int, ...]:
     return tuple(widths)
 
 
-@partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots", "planner", "noise"))
+@partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots", "planner", "noise", "capacity"))
 def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slots: int,
-                   min_slots: int | None = None, planner=None, noise=None):
+                   min_slots: int | None = None, planner=None, noise=None, capacity: int | None = None):
     """Outcomes (configs, worlds) of one chunk whose first `num_valid` worlds are real (the rest is
-    padding and is not run), and the number of periods run at each of the `slot_widths`.
+    padding and is not run), the number of periods run at each of the `slot_widths`, and (configs,
+    worlds) whether a job's candidate list failed it (overflowed, or went stale: `neighbours`).
 
     The chunk is a queue of jobs, every config × every world. `slots` jobs run side by side (`step` on a
     batch whose slot axis comes last, see `simulate`); a slot whose world is finished hands its outcome
@@ -203,45 +205,82 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     not depend on its slot or on when it starts: each starts from `init_state` and `step` freezes it
     once finished. `planner`: the planner every config of the chunk runs (static, `simulate.planner_for`;
     None: the orbital planner with its orbital-plus mechanisms); `noise`: the perturbations compiled in
-    (static, `noise.Noise`; None: all of them); `run` passes the configs' own.
+    (static, `noise.Noise`; None: all of them); `run` passes the configs' own. `capacity` (static): the
+    step reads candidate lists of that many obstacles, rebuilt every REFILL_EVERY periods (`neighbours`;
+    only where `neighbours.supported`), instead of every slot; None: every slot, every period.
     """
     TRACE_COUNT["chunk"] += 1
     noise = noise_for(params, noise)
+    if capacity is not None and not neighbours.supported(planner, noise):
+        raise ValueError("candidate lists serve the paper's planner without noise only (neighbours.supported)")
     num_configs, num_worlds = params.dt.shape[0], worlds.start.shape[0]
     jobs = num_configs * num_worlds
     live_jobs = num_configs * num_valid
 
-    columns = _slots_last(worlds)  # one column per world: gathering a slot's world takes a column
+    # A slot's world is a column of the chunk's worlds laid out slots-last; with candidate lists (large
+    # worlds), a row of the worlds as given, then moved: that gather reads N × 3 contiguous numbers per slot
+    # and saves a third of a 400-obstacle period (at 25 obstacles the column costs 4 % less).
+    columns = _slots_last(worlds) if capacity is None else None
 
     def inputs(job):  # world-major job order: the configs of one world are neighbours
         job = jnp.maximum(job, 0)
-        return _slot_gather(columns, job // num_configs), _gather(params, job % num_configs)
+        world = _slot_gather(columns, job // num_configs) if capacity is None else \
+            _slots_last(_gather(worlds, job // num_configs))
+        return world, _gather(params, job % num_configs)
+
+    def block(states, world, p, failed):
+        """REFILL_EVERY periods of every slot (a job stops at num_steps inside a block), on the slots'
+        candidate lists when there are some (rebuilt here; `failed` gathers their failures)."""
+        seen = world
+        if capacity is not None:
+            reach = neighbours.skin(p, world, REFILL_EVERY)
+            origin, t0 = states.pose[:2], states.t
+            # `previous`: the orbital planner's avoided obstacle (the only planner `supported`)
+            ids, present, total = neighbours.compact(
+                neighbours.listed(origin, t0, world, p, states.memory.obstacle, reach), capacity)
+            seen = neighbours.view(world, ids, present)
+            states = dataclasses.replace(states, memory=planner.reindex(states.memory,
+                                                                        lambda k: neighbours.to_view(k, ids)))
+            failed = failed | (total > capacity)
+
+        def period(_, carry):
+            s, failed = carry
+            if capacity is not None:
+                failed = failed | (neighbours.stale(s.pose[:2], s.t, origin, t0, world, p, reach)
+                                   & ~finished(s, p) & (s.t < num_steps))
+            stepped = step(s, seen, p, planner, noise)
+            return jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s), failed
+
+        states, failed = jax.lax.fori_loop(0, REFILL_EVERY, period, (states, failed))
+        if capacity is not None:
+            states = dataclasses.replace(states, memory=planner.reindex(states.memory,
+                                                                        lambda k: neighbours.from_view(k, ids)))
+        return states, failed
 
     def body(carry):  # the slots' worlds and params are carried: gathered once per refill
-        (states, job, world, p), next_job, results, periods = carry
-        def period(_, s):  # a job stops at num_steps even inside a block of REFILL_EVERY periods
-            stepped = step(s, world, p, planner, noise)
-            return jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s)
-
-        states = jax.lax.fori_loop(0, REFILL_EVERY, period, states)
+        (states, job, world, p, failed), next_job, (results, list_failed), periods = carry
+        states, failed = block(states, world, p, failed)
         handing_in = (job >= 0) & (finished(states, p) | (states.t >= num_steps))
         slot_of = jnp.where(handing_in, job, jobs)  # out of range: dropped
         results = jax.tree.map(lambda r, o: r.at[slot_of].set(o, mode="drop"), results,
                                outcome(states, world, p))
+        list_failed = list_failed.at[slot_of].set(failed, mode="drop")
         new_job = next_job + jnp.cumsum(handing_in, dtype=jnp.int32) - 1
         refill = handing_in & (new_job < live_jobs)
         job = jnp.where(handing_in, jnp.where(refill, new_job, -1), job)
         world, p = inputs(job)
         states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), init_state(world, p, planner), states)
+        failed = failed & ~refill
         next_job = next_job + jnp.sum(handing_in, dtype=jnp.int32)
-        return (states, job, world, p), next_job, results, periods + REFILL_EVERY
+        return (states, job, world, p, failed), next_job, (results, list_failed), periods + REFILL_EVERY
 
     widths = slot_widths(slots, min_slots)
     job = jnp.where(jnp.arange(slots) < live_jobs, jnp.arange(slots), -1)
     world, p = inputs(job)
     states = init_state(world, p, planner)
-    blank = jax.tree.map(lambda x: jnp.zeros((jobs,), x.dtype), outcome(states, world, p))
-    carry = ((states, job, world, p), jnp.minimum(slots, live_jobs).astype(jnp.int32), blank, jnp.int32(0))
+    blank = jax.tree.map(lambda x: jnp.zeros((jobs,), x.dtype), outcome(states, world, p)), jnp.zeros(jobs, bool)
+    carry = ((states, job, world, p, jnp.zeros(slots, bool)), jnp.minimum(slots, live_jobs).astype(jnp.int32), blank,
+             jnp.int32(0))
     periods = []
     for narrower in widths[1:] + (0,):
         def running(carry, narrower=narrower):  # some job is live, and they do not all fit `narrower` slots
@@ -255,7 +294,7 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
         carry = (in_slots, next_job, results, jnp.int32(0))
     by_config = jax.tree.map(lambda r: jnp.swapaxes(r.reshape((num_worlds, num_configs) + r.shape[1:]), 0, 1),
                              results)
-    return by_config, jnp.stack(periods)
+    return by_config[0], jnp.stack(periods), by_config[1]
 
 
 def _pad(batch: World, size: int) -> World:
@@ -267,21 +306,75 @@ def _pad(batch: World, size: int) -> World:
 
 
 @functools.lru_cache(maxsize=None)
-def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, planner, noise):
+def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, planner, noise, capacity=None):
     """`evaluate_chunk` on `devices` devices at once: the chunk's worlds are split into one queue per
     device along a 1-D mesh (`shard_map`), each device running its own loop with no communication."""
     mesh = jax.make_mesh((devices,), ("worlds",), axis_types=(jax.sharding.AxisType.Auto,),
                          devices=jax.local_devices()[:devices])
 
     def per_device(worlds, params, num_valid):
-        out, periods = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots, min_slots, planner,
-                                      noise)
-        return jax.tree.map(lambda a: a[None], out), periods[None]
+        out, periods, failed = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots, min_slots,
+                                              planner, noise, capacity)
+        return jax.tree.map(lambda a: a[None], out), periods[None], failed[None]
 
     spec = P("worlds")
     # check_vma=False: the queue loop starts from constants (replicated) and carries per-device values.
-    return jax.jit(jax.shard_map(per_device, mesh=mesh, in_specs=(spec, P(), spec), out_specs=(spec, spec),
+    return jax.jit(jax.shard_map(per_device, mesh=mesh, in_specs=(spec, P(), spec), out_specs=(spec, spec, spec),
                                  check_vma=False))
+
+
+def _split(batch: World, count: int, part: int, devices: int):
+    """A chunk's `count` real worlds (`batch`), padded to `part` per device and split along a leading
+    device axis, and how many of each device's are real."""
+    padded = _pad(batch, part * devices)
+    split = jax.tree.map(lambda a: a.reshape((devices, part) + a.shape[1:]), padded)
+    return split, np.clip(count - part * np.arange(devices), 0, part).astype(np.int32)
+
+
+def _by_config(column, configs: int, worlds: int) -> np.ndarray:
+    """(devices, configs, part) -> (configs, worlds of the chunk), a writable copy."""
+    return np.array(np.moveaxis(np.asarray(column), 0, 1).reshape(configs, -1)[:, :worlds])
+
+
+class _Program:
+    """One compiled program of a survey: its configurations (`members`, in the survey's order), their
+    stacked params, the slot widths it runs at, and its sharded chunk function with the full pass
+    (`full`) and with candidate lists (`listed`, None without); each compiled on first use, timed."""
+
+    def __init__(self, members, params, widths, full, listed):
+        self.members, self.params, self.widths = members, params, widths
+        self.functions = {"full": full, "listed": listed}
+        self.compiled = {}
+
+    def run(self, which: str, split, num_valid, stats):
+        """(outcomes, periods per width, list failures) of one chunk, on the device, fetched."""
+        if which not in self.compiled:  # compiled (or loaded from the persistent cache) on first use, timed
+            started = time.perf_counter()
+            self.compiled[which] = self.functions[which].lower(split, self.params, num_valid).compile()
+            if stats is not None:
+                stats["compile_s"] = stats.get("compile_s", 0.0) + time.perf_counter() - started
+        return jax.device_get(self.compiled[which](split, self.params, num_valid))
+
+
+def _programs(configs, slot_count, lists, devices, num_steps, slots, min_slots, part, real, dtype) -> list:
+    """The survey's programs (`_Program`): one per planner (see `run`), split by activation where
+    candidate lists of a capacity below `slot_count` serve it."""
+    programs = []
+    for planner, group in planner_groups(configs).items():
+        noise = noise_for(stack_params([configs[c] for c in group], dtype))
+        listable = lists is not None and neighbours.supported(planner, noise)
+        split = {}  # capacity -> members: with lists, one program per activation
+        for c in group:
+            capacity = lists.get(bool(configs[c].params.orbital)) if listable else None
+            split.setdefault(capacity if capacity is not None and capacity < slot_count else None, []).append(c)
+        for capacity, members in split.items():
+            width = min(slots, part * len(members), 1 << max(real * len(members) - 1, 0).bit_length())
+            params = jax.tree.map(jnp.asarray, stack_params([configs[c] for c in members], dtype))
+            full = _sharded_chunk(devices, num_steps, width, min_slots, planner, noise)
+            programs.append(_Program(members, params, np.array(slot_widths(width, min_slots)), full,
+                                     _sharded_chunk(devices, num_steps, width, min_slots, planner, noise, capacity)
+                                     if capacity is not None else None))
+    return programs
 
 
 def run(
@@ -296,6 +389,7 @@ def run(
     min_slots: int | None = 128,
     devices: int = 1,
     stats: dict | None = None,
+    lists: Mapping[bool, int] | None = None,
 ) -> dict[str, np.ndarray]:
     """Evaluate `num_worlds` worlds (built chunk by chunk by `world_chunk(indices)`) under every config.
 
@@ -310,6 +404,11 @@ def run(
     its own dt; a smaller cap stops the runs there). Returns the Outcome fields as numpy arrays
     (len(configs), num_worlds); `stats`, if given, receives the computed slot-steps, the live
     world-steps and the seconds spent compiling (or loading from JAX's persistent cache) the programs.
+    `lists` maps an activation (`Params.orbital`: True orbital, False reactive) to the capacity K of the
+    candidate lists its configurations run with (`neighbours`; where `neighbours.supported` and K is below
+    the slot count; their configurations then run in a program of their own per activation). A chunk
+    where a list failed a job (overflow, or a run faster than its skin) is recomputed with the full pass,
+    and the column `list_overflow` (present whenever lists ran) says which jobs that was.
     """
     num_steps = horizon(configs) if num_steps is None else num_steps
     if chunk < 1 or slots < 1 or (min_slots is not None and min_slots < 1):
@@ -324,48 +423,44 @@ def run(
     # A survey smaller than a chunk computes no more slots than the power of two that holds its jobs: an
     # idle slot costs a live one's period (a thousand times the paper's for PythonRobotics' window).
     real = -(-min(num_worlds, chunk) // devices)
-    programs = []
-    for planner, members in planner_groups(configs).items():
-        width = min(slots, part * len(members), 1 << max(real * len(members) - 1, 0).bit_length())
-        stacked = stack_params([configs[c] for c in members], dtype)
-        params = jax.tree.map(jnp.asarray, stacked)
-        # The perturbations any member switches on (`noise.resolve`): the noiseless members of a noise
-        # sweep run in the same program, and are the noiseless runs exactly (docs/robustness.md).
-        programs.append((members, params, _sharded_chunk(devices, num_steps, width, min_slots, planner,
-                                                         noise_for(stacked)),
-                         np.array(slot_widths(width, min_slots))))
-
-    results = {name: [] for name in OUTCOME_NAMES}
+    programs, results = None, {}
     bar = tqdm(total=num_worlds, unit="world", disable=not progress, desc="survey")
     for first in range(0, num_worlds, chunk):
         indices = np.arange(first, min(first + chunk, num_worlds))
         batch = jax.tree.map(np.asarray, world_chunk(indices))
-        batch = _pad(_cast(batch, dtype), part * devices)
-        split = jax.tree.map(lambda a: a.reshape((devices, part) + a.shape[1:]), batch)
-        num_valid = np.clip(len(indices) - part * np.arange(devices), 0, part).astype(np.int32)
+        batch = _cast(batch, dtype)
+        split, num_valid = _split(batch, len(indices), part, devices)
+        if programs is None:
+            programs = _programs(configs, batch.valid.shape[-1], lists, devices, num_steps, slots, min_slots,
+                                 part, real, dtype)
+            listed = any(program.functions["listed"] is not None for program in programs)
         out = {}
-        for i, (members, params, evaluate, widths) in enumerate(programs):
-            if first == 0:  # compiled (or loaded from the persistent cache) ahead of the first chunk, timed
-                started = time.perf_counter()
-                evaluate = evaluate.lower(split, params, num_valid).compile()
-                programs[i] = (members, params, evaluate, widths)
-                if stats is not None:
-                    stats["compile_s"] = stats.get("compile_s", 0.0) + time.perf_counter() - started
-            got, periods = jax.device_get(evaluate(split, params, num_valid))
-            # (devices, configs, part) -> (configs, worlds of the chunk)
-            got = {n: np.moveaxis(np.asarray(getattr(got, n)), 0, 1).reshape(len(members), -1)[:, : len(indices)]
-                   for n in OUTCOME_NAMES}
-            for n in OUTCOME_NAMES:
+        for program in programs:
+            evaluate = "full" if program.functions["listed"] is None else "listed"
+            got, periods, failed = program.run(evaluate, split, num_valid, stats)
+            got = {n: _by_config(getattr(got, n), len(program.members), len(indices)) for n in OUTCOME_NAMES}
+            failed = _by_config(failed, len(program.members), len(indices))
+            again = np.flatnonzero(failed.any(axis=0))
+            if len(again):  # a list missed something: those worlds again with the full pass, exactly
+                subset = _split(jax.tree.map(lambda a: a[again], batch), len(again), part, devices)
+                redo, redo_periods, _ = program.run("full", *subset, stats)
+                for n in OUTCOME_NAMES:
+                    got[n][:, again] = _by_config(getattr(redo, n), len(program.members), len(again))
+                periods = periods + redo_periods
+            if listed:
+                got["list_overflow"] = failed
+            for n, rows in got.items():
                 column = out.setdefault(n, [None] * len(configs))
-                for row, c in enumerate(members):
-                    column[c] = got[n][row]  # back in the configurations' order
+                for row, c in enumerate(program.members):
+                    column[c] = rows[row]  # back in the configurations' order
             if stats is not None:
-                stats["slot_steps"] = stats.get("slot_steps", 0) + int(np.sum(periods.astype(np.int64) * widths))
+                stats["slot_steps"] = stats.get("slot_steps", 0) + int(np.sum(periods.astype(np.int64)
+                                                                              * program.widths))
         out = {n: np.stack(column) for n, column in out.items()}
         if stats is not None:
             stats["live_steps"] = stats.get("live_steps", 0) + int(out["steps"].sum())
-        for name in OUTCOME_NAMES:
-            results[name].append(out[name])
+        for name, rows in out.items():
+            results.setdefault(name, []).append(rows)
         bar.update(len(indices))
     bar.close()
     return {name: np.concatenate(parts, axis=1) for name, parts in results.items()}

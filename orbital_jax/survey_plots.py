@@ -13,12 +13,12 @@ from matplotlib.lines import Line2D
 
 from .plotting import (MODE_COLOURS, Run, controller_handles, describe, finish_axes, plot_controller_path,
                        plot_obstacle_paths, plot_world, plural, save_figure, simulate, stalled, world_limits)
-from .report import NUMBER_COLUMNS, ORACLE_COLUMNS, OUTCOME_COLUMNS, SURVEY_FILES, load_survey
+from .report import LIST_COLUMNS, NUMBER_COLUMNS, ORACLE_COLUMNS, OUTCOME_COLUMNS, SURVEY_FILES, load_survey
 from .stats import world_gains
 from .types import Params
 
 
-_FIXED_COLUMNS = {"world", "mode", *OUTCOME_COLUMNS, *NUMBER_COLUMNS, *ORACLE_COLUMNS}
+_FIXED_COLUMNS = {"world", "mode", *OUTCOME_COLUMNS, *NUMBER_COLUMNS, *ORACLE_COLUMNS, *LIST_COLUMNS}
 
 
 def _sweep_columns(rows: list[dict]) -> list[str]:

@@ -29,7 +29,9 @@ class Memory:
     obstacle: jax.Array  # int32, obstacle avoided in the previous period, −1 if none
     direction: jax.Array  # +1 clockwise, −1 counter-clockwise, 0 if none
     rc: jax.Array  # limit-cycle radius of the previous period [m], 0 if none
-    geometry: Geometry  # the world's groups and tangent-orbit margins (`plus.geometry`; a placeholder if not extended)
+    # The world's groups and tangent-orbit margins (`plus.geometry`), None if not extended: an (N, ...)
+    # placeholder would be selected and carried every period for nothing.
+    geometry: Geometry | None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -41,11 +43,16 @@ class Orbital:
     def init(self, world: World, params: Params) -> Memory:
         zero = jnp.zeros(jnp.shape(world.heading), jnp.result_type(world.start))
         return Memory(obstacle=jnp.zeros(jnp.shape(zero), jnp.int32) - 1, direction=zero, rc=zero,
-                      geometry=(plus.geometry if self.extended else plus.no_geometry)(world, params))
+                      geometry=plus.geometry(world, params) if self.extended else None)
 
     def remap(self, memory: Memory, world: World, params: Params) -> Memory:
         """The groups and tangent-orbit margins of the world as perceived now (extended only)."""
         return dataclasses.replace(memory, geometry=plus.geometry(world, params)) if self.extended else memory
+
+    def reindex(self, memory: Memory, mapping) -> Memory:
+        """The memory with its obstacle slot mapped by `mapping` (onto a candidate list's view of the
+        world and back, `neighbours`; −1, none, stays −1)."""
+        return dataclasses.replace(memory, obstacle=mapping(memory.obstacle))
 
     def act(self, memory: Memory, sense: Sense, state: State, world: World, params: Params):
         """docs/method.md steps 2–9: the obstacle to avoid, its limit cycle and the command."""
