@@ -1,0 +1,115 @@
+"""Candidate lists (`neighbours`): the survey on lists gives the full pass's outcomes bit for bit (float64,
+every family, moving obstacles too), a list that overflows or a run that outruns its skin is detected
+and recomputed, and the pieces (compaction, index maps) agree with plain NumPy."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+from orbital_jax import Params, make_world, neighbours, stack_worlds, survey, worlds
+from orbital_jax.campaign import _pad_slots
+
+SIZE, OBSTACLES = 24.0, 56  # the paper's density (25 in 16²) in a larger square: lists pay here
+FAMILIES = {"paper": {}, "sparse": {}, "dense": {}, "u-trap": {}, "paper, moving": {"obstacle_speed": 0.1}}
+PER_FAMILY = 200  # worlds of each family (100 of the moving one)
+MODES = ["orbital", "reactive"]
+
+
+def _family_worlds(params: Params):
+    """PER_FAMILY worlds of every family (padded to one slot count) and the family of each."""
+    batches = []
+    for name, changes in FAMILIES.items():
+        family = worlds.make_family(name.split(",")[0], obstacles=OBSTACLES, size=SIZE, **changes)
+        count = PER_FAMILY if "moving" not in name else PER_FAMILY // 2
+        batches.append(jax.tree.map(np.asarray, worlds.generate(7, np.arange(count), family, params=params)))
+    slots = max(b.obstacles.shape[1] for b in batches)
+    padded = [_pad_slots(b, slots) for b in batches]
+    still = [b for b in padded if b.motion is None]
+    moving = [b for b in padded if b.motion is not None]
+    return still, moving
+
+
+def _outcomes_equal(a: dict, b: dict) -> list[str]:
+    return [n for n in a if n != "list_overflow" and not np.array_equal(a[n], b[n], equal_nan=True)]
+
+
+@pytest.fixture(scope="module")
+def compared():
+    """Full pass and lists on the same worlds, float64, 60 s of each run (600 periods)."""
+    with jax.enable_x64(True):
+        params = Params().replace(t_max=60.0)
+        configs = survey.make_configs(params, MODES)
+        still, moving = _family_worlds(params)
+        out = []
+        for group in (still, moving):
+            batch = jax.tree.map(lambda *a: np.concatenate(a), *group)
+            kw = dict(chunk=len(batch.start), dtype=np.float64, progress=False, slots=128, min_slots=64)
+            full = survey.run(survey.slicer(batch), len(batch.start), configs, **kw)
+            listed = survey.run(survey.slicer(batch), len(batch.start), configs, lists={True: 56, False: 24}, **kw)
+            out.append((full, listed))
+        return out
+
+
+def test_lists_give_the_full_pass_outcomes_bit_for_bit_on_every_family(compared):
+    for full, listed in compared:
+        assert _outcomes_equal(full, listed) == []
+        # the lists did the work: few jobs fell back to the full pass
+        assert listed["list_overflow"].mean() < 0.05
+
+
+def test_worlds_ran_on_lists_avoid_obstacles_and_move_them(compared):
+    (still_full, _), (moving_full, _) = compared
+    for full in (still_full, moving_full):
+        assert (full["switches"] > 0).mean() > 0.5  # most runs avoided some obstacle within 60 s
+
+
+def test_an_overflowing_list_and_an_outrun_skin_are_caught_and_recomputed():
+    """A wall of 30 obstacles across the way does not fit a 6-obstacle list (overflow); the free
+    attraction runs at K·d ≈ 1.7 m/s, beyond v_max, farther than its skin in a block (stale). Both are
+    flagged in list_overflow and give the full pass's outcomes."""
+    with jax.enable_x64(True):
+        wall = [[18.0 + 0.9 * np.cos(a), 18.0 + 0.9 * np.sin(a), 0.4] for a in np.linspace(0, np.pi, 30)]
+        far = [[40.0 + 2.0 * i, 5.0, 0.5] for i in range(30)]
+        scenes = stack_worlds([make_world((11.0, 11.0), (25.0, 25.0), wall),
+                               make_world((11.0, 11.0), (25.0, 25.0), far)])
+        params = Params().replace(t_max=40.0)
+        configs = survey.make_configs(params, ["orbital", "reactive", "orbital-free-attraction"])
+        kw = dict(chunk=2, dtype=np.float64, progress=False, slots=8, min_slots=None)
+        full = survey.run(survey.slicer(scenes), 2, configs, **kw)
+        listed = survey.run(survey.slicer(scenes), 2, configs, lists={True: 6, False: 6}, **kw)
+    assert _outcomes_equal(full, listed) == []
+    np.testing.assert_array_equal(listed["list_overflow"], [[1, 0], [1, 0], [1, 1]])
+
+
+def test_compact_lists_the_first_slots_in_order():
+    rng = np.random.default_rng(3)
+    mask = rng.random((37, 5)) < np.array([0.0, 0.1, 0.5, 0.9, 1.0])
+    ids, present, total = (np.asarray(a) for a in neighbours.compact(mask, 12))
+    for s in range(5):
+        want = np.flatnonzero(mask[:, s])
+        assert total[s] == len(want)
+        kept = min(len(want), 12)
+        np.testing.assert_array_equal(ids[:kept, s], want[:kept])
+        assert present[:, s].tolist() == [True] * kept + [False] * (12 - kept)
+        assert np.all(ids[kept:, s] == 36)
+
+
+def test_slot_indices_map_onto_the_view_and_back():
+    ids = np.array([[2, 0], [5, 3], [9, 9]], np.int32)  # two slots' lists
+    index = np.array([5, 7], np.int32)  # world slot 7 is not on slot 1's list
+    local = np.asarray(neighbours.to_view(index, ids))
+    assert local.tolist() == [1, -1]
+    assert np.asarray(neighbours.from_view(local, ids)).tolist() == [5, -1]
+    assert np.asarray(neighbours.to_view(np.array([-1, -1], np.int32), ids)).tolist() == [-1, -1]
+
+
+def test_lists_are_refused_where_they_would_change_the_results():
+    from orbital_jax.noise import Noise
+    from orbital_jax.planners import apf, orbital
+
+    assert neighbours.supported(orbital.Orbital(), Noise())
+    assert not neighbours.supported(orbital.Orbital(extended=True), Noise())
+    assert not neighbours.supported(apf.resolve(Params()), Noise())
+    assert not neighbours.supported(orbital.Orbital(), Noise(perception=True))
