@@ -5,9 +5,11 @@ worlds (paper family, 25 obstacles, default Params) in one process; on a multi-c
 also timed as 1 and as N processes pinned one per core (what `orbital-survey --processes` runs).
 `--scaling` times the streamed survey up to 10^6 worlds, each size in a fresh process so that its
 peak memory is its own. `--mode-table` times the JAX survey (all devices, one process) for each mode
-alone on the same worlds: what a mode's mechanisms cost per live world-step.
+alone on the same worlds: what a mode's mechanisms cost per live world-step. `--obstacle-table` times
+the paper survey at several obstacle counts at the paper's density, with and without candidate lists.
 
     orbital-bench --out docs/bench.json
+    orbital-bench --worlds 256 --obstacle-table 25,100,400,1000
     orbital-bench --scaling 1000,10000,100000,1000000 --scaling-modes orbital
     orbital-bench --mode-table orbital,orbital-plus,reactive,reactive-plus
 
@@ -87,7 +89,13 @@ def build_parser() -> argparse.ArgumentParser:
                         "its default layout, in one process and in one per core, with and without the "
                         "shortest path oracle, and print its marginal rate beside the best loop's (default "
                         "none)")
+    p.add_argument("--obstacle-table", default="", metavar="N1,N2,...",
+                   help="also time the paper survey at each obstacle count at the paper's density (side 16 √(N/25) "
+                        "m, the first 200 s of each run), without and with candidate lists, each in a fresh "
+                        "process, on --worlds worlds (default none; docs/benchmarks.md)")
     p.add_argument("--scaling-child", type=int, help=argparse.SUPPRESS)
+    p.add_argument("--obstacle-child", type=int, help=argparse.SUPPRESS)
+    p.add_argument("--obstacle-lists", default="auto", help=argparse.SUPPRESS)
     p.add_argument("--process-child", type=int, help=argparse.SUPPRESS)
     p.add_argument("--pin-core", type=int, help=argparse.SUPPRESS)
     p.add_argument("--out", metavar="FILE", help="write the measurements as JSON here (default none: no file)")
@@ -106,6 +114,7 @@ def main(argv=None) -> int:
             raise UsageError("--worlds, --reference-worlds, --slots, --min-slots, --chunk, --repeat and "
                              "--obstacles must be at least 1")
         sizes, sweep = _counts("--scaling", args.scaling), _counts("--slot-sweep", args.slot_sweep)
+        obstacle_counts = _counts("--obstacle-table", args.obstacle_table)
         command_sizes = sorted(set(_counts("--command-rate", args.command_rate)))
         if args.command_rate and len(command_sizes) != 2:
             raise UsageError(f"--command-rate {args.command_rate}: expected two different world counts")
@@ -120,6 +129,10 @@ def main(argv=None) -> int:
     use_all_cpu_cores()
     if args.process_child is not None:
         bench.process_child(args)
+        return 0
+    if args.obstacle_child:
+        print(json.dumps(bench.obstacle_child(args.obstacle_child, args.obstacle_lists, args.worlds, args.slots,
+                                              args.min_slots, args.chunk)))
         return 0
     if args.scaling_child:
         print(json.dumps(bench.scaling_child(args.scaling_child, args.scaling_modes.split(","), args.slots,
@@ -182,6 +195,9 @@ def main(argv=None) -> int:
     if sweep:
         report["slot_sweep"] = bench.slot_sweep(make, args.worlds, configs, num_steps, sweep, args.chunk,
                                                 args.repeat)
+    if obstacle_counts:
+        report["obstacle_table"] = bench.obstacle_table(obstacle_counts, args.worlds, args.slots, args.min_slots,
+                                                        args.chunk)
     if sizes:
         report["scaling"] = bench.scaling_table(sizes, args.scaling_modes, args.slots, args.min_slots, args.chunk)
     if command_sizes:

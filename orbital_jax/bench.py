@@ -10,6 +10,7 @@ slower runs also measure the neighbours. Compile time is the first call's time l
 from __future__ import annotations
 
 import json
+import math
 import os
 import resource
 import subprocess
@@ -282,3 +283,51 @@ def command_table(sizes: list[int], cores: int, repeat: int, best_loop: float) -
     for row in rows:
         row["share_of_best_loop"] = row["marginal_rate"] / best_loop
     return rows
+
+
+def obstacle_child(obstacles: int, lists: str, num_worlds: int, slots: int, min_slots: int, chunk: int) -> dict:
+    """One row of the obstacle table (run in its own process): the paper survey (orbital and reactive,
+    default params: the first 200 s of each run) on `num_worlds` paper worlds of `obstacles` obstacles
+    at the paper's density (the square's side 16 √(obstacles / 25) m), with candidate lists ("auto") or
+    without ("off"); the second of two runs is timed."""
+    import jax
+
+    from orbital_jax import Params, neighbours, survey, worlds
+
+    side = 16.0 * math.sqrt(obstacles / 25.0)
+    family = worlds.make_family("paper", obstacles=obstacles, size=side)
+    base = Params()
+    configs = survey.make_configs(base, ["orbital", "reactive"])
+    batch = jax.tree.map(np.asarray, worlds.generate(0, np.arange(num_worlds), family, params=base))
+    capacities = neighbours.auto_capacities(family, base, survey.REFILL_EVERY) if lists == "auto" else None
+    devices = len(jax.local_devices())
+    kw = dict(chunk=chunk, progress=False, slots=slots, min_slots=min_slots, devices=devices, lists=capacities)
+    survey.run(survey.slicer(batch), num_worlds, configs, **kw)  # compiles
+    stats = {}
+    started = time.perf_counter()
+    results = survey.run(survey.slicer(batch), num_worlds, configs, stats=stats, **kw)
+    wall = time.perf_counter() - started
+    return {"obstacles": obstacles, "size_m": side, "lists": lists,
+            "capacity_orbital": (capacities or {}).get(True), "capacity_reactive": (capacities or {}).get(False),
+            "worlds": num_worlds, "devices": devices, "wall_s": wall, "live_steps": stats["live_steps"],
+            "rate": stats["live_steps"] / wall, "ns_per_step_per_core": 1e9 * wall * devices / stats["live_steps"],
+            "list_overflow": int(results.get("list_overflow", np.zeros(1)).sum())}
+
+
+def obstacle_table(counts: list[int], num_worlds: int, slots: int, min_slots: int, chunk: int) -> list[dict]:
+    """`obstacle_child` at each obstacle count, without and with candidate lists, each in a fresh process
+    (printed as it comes), with each row's cost per live world-step against the first row (the smallest
+    count, without lists)."""
+    rows = []
+    for n in counts:
+        for lists in ("off", "auto"):
+            cmd = [sys.executable, "-m", BENCH_MODULE, "--obstacle-child", str(n), "--obstacle-lists", lists,
+                   "--worlds", str(num_worlds), "--slots", str(slots), "--min-slots", str(min_slots),
+                   "--chunk", str(chunk)]
+            done = subprocess.run(cmd, capture_output=True, text=True, check=True)
+            rows.append(json.loads(done.stdout.strip().splitlines()[-1]))
+            rows[-1]["cost_vs_first"] = rows[-1]["ns_per_step_per_core"] / rows[0]["ns_per_step_per_core"]
+            print(table(rows[-1:], ["obstacles", "size_m", "lists", "capacity_orbital", "capacity_reactive", "rate",
+                                    "ns_per_step_per_core", "cost_vs_first", "list_overflow"]), flush=True)
+    return rows
+

@@ -62,9 +62,8 @@ class Plan:
     def list_capacities(self, g: int, lists: str | int) -> dict | None:
         """The candidate-list capacity of group g's orbital and reactive configurations (`survey.run`'s
         `lists`): `lists` itself for both when a number, None when "off"; with "auto", from the group's
-        family (`neighbours.capacity_for`) where that is at most half its slots (below, the rebuilds and
-        a program of its own cost more than the slots saved), and None for a world file."""
-        from .neighbours import capacity_for
+        family (`neighbours.auto_capacities`), and None for a world file."""
+        from .neighbours import auto_capacities
         from .survey import REFILL_EVERY
 
         family = self.families[g]
@@ -72,10 +71,7 @@ class Plan:
             return None
         if lists != "auto":
             return {True: int(lists), False: int(lists)}
-        density = family.obstacles / family.size ** 2
-        capacities = {orbital: capacity_for(family.slots, density, family.size, family.r_max, self.group_params(g),
-                                            orbital, REFILL_EVERY) for orbital in (True, False)}
-        return {orbital: k for orbital, k in capacities.items() if 2 * k <= family.slots} or None
+        return auto_capacities(family, self.group_params(g), REFILL_EVERY)
 
 
 def make_plan(base: Params, modes: Sequence[str], sweep: dict, points: Sequence[tuple], seed: int,

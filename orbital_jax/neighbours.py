@@ -145,3 +145,13 @@ def capacity_for(slots: int, density: float, side: float, r_max: float, params: 
     k = int(math.ceil((mean + 4.0 * math.sqrt(mean) + 8.0) / 8.0)) * 8
     return min(k, slots)
 
+
+def auto_capacities(family, params: Params, periods: int) -> dict | None:
+    """The capacities of `capacity_for` for a `worlds.Family`'s orbital and reactive configurations
+    (`survey.run`'s `lists`), each kept only where it is at most half the family's slots (above, the
+    rebuilds and a program of its own cost more than the slots saved); None if neither is."""
+    density = family.slots / family.size ** 2
+    capacities = {orbital: capacity_for(family.slots, density, family.size, family.r_max, params, orbital, periods)
+                  for orbital in (True, False)}
+    return {orbital: k for orbital, k in capacities.items() if 2 * k <= family.slots} or None
+

@@ -41,6 +41,15 @@ def _pairs(world: World):
     return d - r[:, None] - r[None], pair
 
 
+def no_geometry(world: World, params: Params) -> Geometry:
+    """What `geometry` stands in for in an extended step that runs on a paper planner's memory (its params
+    concrete, every mechanism off, when the run began): every obstacle its own group, the paper's margin."""
+    n = world.valid.shape[0]
+    index = jnp.arange(n, dtype=jnp.int32).reshape((n,) + (1,) * (world.valid.ndim - 1))
+    margin = jnp.broadcast_to(params.margin, world.valid.shape).astype(world.obstacles.dtype)
+    return Geometry(group=jnp.broadcast_to(index, world.valid.shape), margin=margin)
+
+
 def geometry(world: World, params: Params) -> Geometry:
     """The world's groups and orbit margins, computed once per run.
 

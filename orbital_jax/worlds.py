@@ -96,6 +96,8 @@ def make_family(name: str = "paper", **changes) -> Family:
         raise ValueError(f"obstacle radii need 0 < r_min <= r_max, got r_min = {f.r_min}, r_max = {f.r_max}")
     if not f.max_overlap >= 0:
         raise ValueError(f"max_overlap must be >= 0 (inf for no bound), got {f.max_overlap}")
+    if not 0 <= f.obstacle_speed < math.inf:
+        raise ValueError(f"obstacle_speed must be finite and >= 0, got {f.obstacle_speed}")
     if not 4.0 <= f.size < math.inf:
         raise ValueError(f"size must be finite and at least 4 m (start and target 1 m inside opposite corners), "
                          f"got {f.size}")

@@ -522,7 +522,8 @@ def test_step_is_branch_free_and_rollout_scans():
     assert not {"cond", "switch", "while"} & names, names
     # With every noise compiled in (traced params), orbital-plus derives its groups again every period:
     # a label propagation that loops until no label changes (`plus.geometry`), still without a branch.
-    noisy = _primitives(jax.make_jaxpr(oj.step)(state, w, P).jaxpr)
+    plus_state = oj.init_state(w, P, Orbital(extended=True))  # what traced params run: the extended planner
+    noisy = _primitives(jax.make_jaxpr(oj.step)(plus_state, w, P).jaxpr)
     assert {"random_bits", "while"} <= noisy and not {"cond", "switch"} & noisy, noisy
     roll = _primitives(jax.make_jaxpr(lambda w, p: oj.rollout(w, p, 5))(w, P).jaxpr)
     assert "scan" in roll and "round" in roll

@@ -47,7 +47,9 @@ class Orbital:
 
     def remap(self, memory: Memory, world: World, params: Params) -> Memory:
         """The groups and tangent-orbit margins of the world as perceived now (extended only)."""
-        return dataclasses.replace(memory, geometry=plus.geometry(world, params)) if self.extended else memory
+        if not self.extended or memory.geometry is None:  # a paper memory: no mechanism reads its geometry
+            return memory
+        return dataclasses.replace(memory, geometry=plus.geometry(world, params))
 
     def reindex(self, memory: Memory, mapping) -> Memory:
         """The memory with its obstacle slot mapped by `mapping` (onto a candidate list's view of the
@@ -57,6 +59,8 @@ class Orbital:
     def act(self, memory: Memory, sense: Sense, state: State, world: World, params: Params):
         """docs/method.md steps 2–9: the obstacle to avoid, its limit cycle and the command."""
         extended, geometry, p, heading = self.extended, memory.geometry, sense.p, sense.heading
+        if extended and geometry is None:  # a paper planner's memory (its params, concrete at t = 0,
+            geometry = plus.no_geometry(world, params)  # switched every mechanism off: none reads it)
 
         def switch(flag, plus_value, paper_value):
             """`plus_value()` where the mechanism `flag` is on, `paper_value` elsewhere (and when not extended)."""
@@ -115,7 +119,7 @@ class Orbital:
 
         zero = jnp.zeros_like(rc)
         new = Memory(obstacle=jnp.where(avoid, k, -1), direction=jnp.where(avoid, direction, zero),
-                     rc=jnp.where(avoid, rc, zero), geometry=geometry)
+                     rc=jnp.where(avoid, rc, zero), geometry=memory.geometry)
         decision = Decision(v=v, w=w, avoid=avoid, obstacle=new.obstacle, direction=new.direction, rc=new.rc,
                             v2=jnp.where(avoid, 0.5 * theta_e * theta_e, zero))
         return decision, new
