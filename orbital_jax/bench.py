@@ -314,6 +314,10 @@ def obstacle_child(obstacles: int, lists: str, num_worlds: int, slots: int, min_
             "list_overflow": int(results.get("list_overflow", np.zeros(1)).sum())}
 
 
+OBSTACLE_COLUMNS = ["obstacles", "size_m", "lists", "capacity_orbital", "capacity_reactive", "rate",
+                    "ns_per_step_per_core", "cost_vs_first", "list_overflow"]
+
+
 def obstacle_table(counts: list[int], num_worlds: int, slots: int, min_slots: int, chunk: int) -> list[dict]:
     """`obstacle_child` at each obstacle count, without and with candidate lists, each in a fresh process
     (printed as it comes), with each row's cost per live world-step against the first row (the smallest
@@ -327,7 +331,7 @@ def obstacle_table(counts: list[int], num_worlds: int, slots: int, min_slots: in
             done = subprocess.run(cmd, capture_output=True, text=True, check=True)
             rows.append(json.loads(done.stdout.strip().splitlines()[-1]))
             rows[-1]["cost_vs_first"] = rows[-1]["ns_per_step_per_core"] / rows[0]["ns_per_step_per_core"]
-            print(table(rows[-1:], ["obstacles", "size_m", "lists", "capacity_orbital", "capacity_reactive", "rate",
-                                    "ns_per_step_per_core", "cost_vs_first", "list_overflow"]), flush=True)
+            lines = table(rows[-1:], OBSTACLE_COLUMNS).splitlines()
+            print("\n".join(lines if len(rows) == 1 else lines[1:]), flush=True)  # the header once
     return rows
 
