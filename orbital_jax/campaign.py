@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import math
 import os
 import sys
 from typing import Callable, Sequence
@@ -140,11 +141,22 @@ def world_of(batch: World, i: int) -> World:
 
 def end_warnings(plan: Plan) -> list[str]:
     """One line per world of a world file whose start or target lies inside a circle of influence (the
-    families never draw such worlds): the orbital controller may then circle for ever."""
+    families never draw such worlds): the orbital controller may then circle for ever; and one per
+    configuration of a family whose t_max is shorter than the straight line from start to target takes at
+    v_max (a large `size`): every run would time out."""
     from .worldfile import ends_in_influence
 
     if not plan.worlds_file:
-        return []
+        lines = []
+        for group, family in zip(plan.groups, plan.families):
+            distance = math.dist(family.start, family.target)
+            for c in group:
+                params = plan.configs[c].params
+                if float(params.t_max) * float(params.v_max) < distance:
+                    lines.append(f"{plan.configs[c].name}: t_max = {float(params.t_max):g} s at v_max = "
+                                 f"{float(params.v_max):g} m/s covers less than the {distance:.0f} m from start to "
+                                 f"target (family size {family.size:g} m): every run times out; set --param t_max")
+        return lines
     lines = []
     for g in range(len(plan.groups)):
         batch = plan.world_chunk(np.arange(plan.num_worlds), g)

@@ -103,3 +103,19 @@ def test_the_default_size_is_the_paper_square():
     for a, b in zip(jax.tree.leaves(default), jax.tree.leaves(sized)):
         np.testing.assert_array_equal(a, b)
     assert worlds.make_family("paper", size=30.0).changes() == {"size": 30.0}
+
+
+def test_a_horizon_too_short_for_the_square_is_warned_about():
+    """A 101 m square at the default t_max (200 s at 0.5 m/s: 100 m) cannot be crossed: the survey says so
+    for each such configuration, and not when t_max suffices or at the paper's size."""
+    from orbital_jax.campaign import end_warnings, make_plan
+
+    def warnings(size, t_max):
+        family = worlds.make_family("paper", obstacles=5, size=size)
+        plan = make_plan(PARAMS.replace(t_max=t_max), ["orbital", "reactive"], {}, [({}, None, family)], 0,
+                         num_worlds=1)
+        return end_warnings(plan)
+
+    lines = warnings(101.0, 200.0)
+    assert len(lines) == 2 and lines[0].startswith("orbital: t_max = 200 s") and "140 m" in lines[0]
+    assert warnings(101.0, 400.0) == [] and warnings(16.0, 200.0) == []
