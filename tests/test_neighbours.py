@@ -4,12 +4,15 @@ and recomputed, and the pieces (compaction, index maps) agree with plain NumPy."
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import numpy as np
 import pytest
 
 from orbital_jax import Params, make_world, neighbours, stack_worlds, survey, worlds
 from orbital_jax.campaign import _pad_slots
+from orbital_jax.types import Motion
 
 SIZE, OBSTACLES = 24.0, 56  # the paper's density (25 in 16²) in a larger square: lists pay here
 FAMILIES = {"paper": {}, "sparse": {}, "dense": {}, "u-trap": {}, "paper, moving": {"obstacle_speed": 0.1}}
@@ -18,7 +21,8 @@ MODES = ["orbital", "reactive"]
 
 
 def _family_worlds(params: Params):
-    """PER_FAMILY worlds of every family (padded to one slot count) and the family of each."""
+    """PER_FAMILY worlds of every family, as one batch padded to one slot count (the standing families'
+    obstacles get zero velocities beside the moving ones: one program runs them all)."""
     batches = []
     for name, changes in FAMILIES.items():
         family = worlds.make_family(name.split(",")[0], obstacles=OBSTACLES, size=SIZE, **changes)
@@ -26,9 +30,10 @@ def _family_worlds(params: Params):
         batches.append(jax.tree.map(np.asarray, worlds.generate(7, np.arange(count), family, params=params)))
     slots = max(b.obstacles.shape[1] for b in batches)
     padded = [_pad_slots(b, slots) for b in batches]
-    still = [b for b in padded if b.motion is None]
-    moving = [b for b in padded if b.motion is not None]
-    return still, moving
+    moving = next(b.motion for b in padded if b.motion is not None)
+    still = Motion(np.zeros((PER_FAMILY, slots, 2)), np.broadcast_to(moving.bounds[:1], (PER_FAMILY, 4)))
+    padded = [b if b.motion is not None else dataclasses.replace(b, motion=still) for b in padded]
+    return jax.tree.map(lambda *a: np.concatenate(a), *padded)
 
 
 def _outcomes_equal(a: dict, b: dict) -> list[str]:
@@ -41,28 +46,24 @@ def compared():
     with jax.enable_x64(True):
         params = Params().replace(t_max=60.0)
         configs = survey.make_configs(params, MODES)
-        still, moving = _family_worlds(params)
-        out = []
-        for group in (still, moving):
-            batch = jax.tree.map(lambda *a: np.concatenate(a), *group)
-            kw = dict(chunk=len(batch.start), dtype=np.float64, progress=False, slots=128, min_slots=64)
-            full = survey.run(survey.slicer(batch), len(batch.start), configs, **kw)
-            listed = survey.run(survey.slicer(batch), len(batch.start), configs, lists={True: 56, False: 24}, **kw)
-            out.append((full, listed))
-        return out
+        batch = _family_worlds(params)
+        kw = dict(chunk=len(batch.start), dtype=np.float64, progress=False, slots=128, min_slots=64)
+        full = survey.run(survey.slicer(batch), len(batch.start), configs, **kw)
+        listed = survey.run(survey.slicer(batch), len(batch.start), configs, lists={True: 56, False: 24}, **kw)
+        return full, listed
 
 
 def test_lists_give_the_full_pass_outcomes_bit_for_bit_on_every_family(compared):
-    for full, listed in compared:
-        assert _outcomes_equal(full, listed) == []
-        # the lists did the work: few jobs fell back to the full pass
-        assert listed["list_overflow"].mean() < 0.05
+    full, listed = compared
+    assert _outcomes_equal(full, listed) == []
+    # the lists did the work: few jobs fell back to the full pass
+    assert listed["list_overflow"].mean() < 0.05
 
 
-def test_worlds_ran_on_lists_avoid_obstacles_and_move_them(compared):
-    (still_full, _), (moving_full, _) = compared
-    for full in (still_full, moving_full):
-        assert (full["switches"] > 0).mean() > 0.5  # most runs avoided some obstacle within 60 s
+def test_the_compared_runs_avoid_obstacles(compared):
+    full, _ = compared
+    per_family = np.split(full["time_avoiding"] > 0, np.cumsum([PER_FAMILY] * (len(FAMILIES) - 1)), axis=1)
+    assert all(avoided.mean() > 0.9 for avoided in per_family)  # nearly every run of each family avoided
 
 
 def test_an_overflowing_list_and_an_outrun_skin_are_caught_and_recomputed():
