@@ -72,7 +72,7 @@ class Plan:
             return None
         if lists != "auto":
             return {True: int(lists), False: int(lists)}
-        return auto_capacities(family, self.group_params(g), REFILL_EVERY)
+        return auto_capacities(family, [self.configs[c].params for c in self.groups[g]], REFILL_EVERY)
 
 
 def make_plan(base: Params, modes: Sequence[str], sweep: dict, points: Sequence[tuple], seed: int,
@@ -317,6 +317,8 @@ def run_plan(plan: Plan, options: Options, out: str, resume: bool = False, local
         if options.oracle:
             results |= {"passable": np.zeros((len(plan.configs), 0), bool),
                         "shortest_path": np.zeros((len(plan.configs), 0), np.float64)}
+        if any(plan.list_capacities(g, options.lists) for g in range(len(plan.groups))):  # as the others have
+            results |= {"list_overflow": np.zeros((len(plan.configs), 0), bool)}
     if count == 1:
         return results, load, checkpoint
     share = -(-plan.num_worlds // count)

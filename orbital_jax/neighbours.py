@@ -8,9 +8,12 @@ that can change the period's outcome until the robot has moved `skin` metres:
   (orbital) or to p (reactive). The distance from a fixed point to [p, T] changes by at most the robot's
   displacement (the segment's points λp + (1 − λ)T move by λ|Δp|), and to p by exactly that, so an
   obstacle left out is not constrained before the robot has moved `skin`.
-- the clearance: obstacles whose gap D_RO,i − R_R − R_O,i is within 2 skin of the least gap. The
-  obstacle nearest the robot at any later pose within `skin` was within that band, so the running
-  `min_clearance` and the collision check see the same least gap as the full pass.
+- the clearance: obstacles whose gap D_RO,i − R_R − R_O,i is within 2 skin of the least gap, or within
+  one skin of the run's least clearance so far, m, whichever is lower. The obstacle nearest the robot at
+  any later pose within `skin` was within 2 skin of the least gap; an obstacle more than a skin above m
+  stays above m, so it changes neither `min_clearance` nor the penetration, and a collision with it
+  (gap < 0, so m < 0) comes after the first one. The running metrics fold the same values as the full
+  pass's.
 - the obstacle avoided in the previous period (Rule 2's overlap test reads it).
 
 Moving obstacles count their own displacement in: the list holds while |p − p_build| + s_max t ≤ skin,
@@ -23,7 +26,7 @@ A rebuild happens at the start of each block of `survey.REFILL_EVERY` periods (w
 its slots, every slot at once: no branch), so `skin` = (v_max + s_max) dt · REFILL_EVERY covers a block
 for any configuration whose speed stays within v_max. A list that overflows (more than K listed), or a
 run that moves farther than `skin` within a block (the free attraction has no speed bound), is detected
-and reported (`stale`), never used silently: the survey recomputes that chunk with the full pass.
+and reported (`stale`), never used silently: the survey recomputes those worlds with the full pass.
 
 Only the paper's planner without noise reads nothing but these obstacles (`supported`): the orbital-plus
 mechanisms read whole obstacle groups and a per-world N × N geometry, the potential field sums over every
@@ -35,6 +38,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from typing import Sequence
 
 import jax
 import jax.numpy as jnp
@@ -43,7 +47,7 @@ from . import motion, perception
 from .noise import Noise
 from .types import Params, World
 
-SLACK = 1e-4  # [m] added to the listing radii: a rounding of the full pass's distances never matters
+SLACK = 1e-4  # [m] added to the listing radii (with 64 ulps of the coordinates): a rounding never matters
 
 
 def supported(planner, noise: Noise) -> bool:
@@ -65,16 +69,19 @@ def skin(params: Params, world: World, periods: int):
     return (params.v_max + _fastest(world)) * params.dt * periods
 
 
-def listed(p, t, world: World, params: Params, previous, reach):
+def listed(p, t, world: World, params: Params, previous, reach, least=jnp.inf):
     """(N, ...) bool: the obstacle slots a list built at position p after t periods holds for `reach`
     metres of displacement (the docstring's three criteria); `previous` the obstacle slot avoided in the
-    previous period (−1 if none)."""
+    previous period (−1 if none), `least` the run's least clearance so far (`Metrics.min_clearance`)."""
     now = motion.world_at(world, t, params.dt)
     d_ro, _, _, d_seg, r_infl = perception.perceive(p, now, params)
-    radius = reach + SLACK
+    # A distance computed in the run's precision is off by a few ulps of the coordinates (hundreds of
+    # metres in a large world: 1e-4 m in float32), so the radii get that much more too.
+    scale = jnp.max(jnp.abs(world.target), axis=0) + jnp.max(jnp.abs(p), axis=0) + reach
+    radius = reach + SLACK + 64.0 * jnp.finfo(world.obstacles.dtype).eps * scale
     constrained = jnp.where(params.orbital, d_seg, d_ro) <= r_infl + radius
     gap = jnp.where(now.valid, d_ro - params.robot_radius - now.obstacles[:, 2], jnp.inf)
-    nearest = gap <= jnp.min(gap, axis=0) + 2.0 * radius
+    nearest = gap <= jnp.minimum(jnp.min(gap, axis=0) + 2.0 * radius, least + radius)
     n = world.valid.shape[0]
     index = jnp.arange(n, dtype=jnp.int32).reshape((n,) + (1,) * (world.valid.ndim - 1))
     return world.valid & (constrained | nearest | (index == previous))
@@ -134,24 +141,28 @@ def stale(p, t, origin, t0, world: World, params: Params, reach):
 
 
 def capacity_for(slots: int, density: float, side: float, r_max: float, params: Params, orbital: bool,
-                 periods: int) -> int:
+                 periods: int, speed: float = 0.0) -> int:
     """A list capacity K for worlds of `slots` obstacle slots at `density` obstacles per m² in a square of
-    `side` metres: the expected count of obstacles within R_I + skin of the longest segment [p, T] (the
-    square's diagonal; of p alone for reactive activation), at the largest radius, plus four standard
-    deviations (a Poisson count) and 8, rounded up to a multiple of 8 and at most `slots`."""
-    reach = float(params.robot_radius) + r_max + float(params.margin) + float(params.v_max * params.dt) * periods
+    `side` metres whose obstacles move at up to `speed` m/s: the expected count of obstacles within R_I +
+    skin of the longest segment [p, T] (the square's diagonal; for reactive activation, within R_R +
+    R_O + margin + 2 skin of p, which holds the clearance band near obstacles), at the largest radius, plus
+    four standard deviations (a Poisson count) and 8, rounded up to a multiple of 8 and at most `slots`."""
+    skin = (float(params.v_max) + speed) * float(params.dt) * periods
+    reach = float(params.robot_radius) + r_max + float(params.margin) + skin * (1.0 if orbital else 2.0)
     length = math.sqrt(2.0) * side if orbital else 0.0
     mean = density * (2.0 * reach * length + math.pi * reach * reach)
     k = int(math.ceil((mean + 4.0 * math.sqrt(mean) + 8.0) / 8.0)) * 8
     return min(k, slots)
 
 
-def auto_capacities(family, params: Params, periods: int) -> dict | None:
+def auto_capacities(family, params: Sequence[Params], periods: int) -> dict | None:
     """The capacities of `capacity_for` for a `worlds.Family`'s orbital and reactive configurations
-    (`survey.run`'s `lists`), each kept only where it is at most half the family's slots (above, the
-    rebuilds and a program of its own cost more than the slots saved); None if neither is."""
+    (`survey.run`'s `lists`; the largest over the configurations' `params`), each kept only where it is at
+    most half the family's slots (above, the rebuilds and a program of its own cost more than the slots
+    saved); None if neither is."""
     density = family.slots / family.size ** 2
-    capacities = {orbital: capacity_for(family.slots, density, family.size, family.r_max, params, orbital, periods)
+    capacities = {orbital: max(capacity_for(family.slots, density, family.size, family.r_max, p, orbital, periods,
+                                            family.obstacle_speed) for p in params)
                   for orbital in (True, False)}
     return {orbital: k for orbital, k in capacities.items() if 2 * k <= family.slots} or None
 

@@ -25,7 +25,7 @@ NUMBER_COLUMNS = ("time_to_target", "collision_time", "path_length", "min_cleara
 # The passability oracle's columns (orbital_jax.oracle), written when a run computed them.
 ORACLE_COLUMNS = ("passable", "shortest_path")
 # Written when a run used candidate lists (`neighbours`): 1 where the job's list failed it (it overflowed,
-# or the run outran its skin) and its chunk was recomputed with the full pass.
+# or the run outran its skin) and its world was recomputed with the full pass.
 LIST_COLUMNS = ("list_overflow",)
 SURVEY_OUTPUTS = ("runs.csv", "summary.json", "failures.json")
 # The survey plots (`survey_plots`), written into the folder with --plots.

@@ -237,7 +237,8 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
             origin, t0 = states.pose[:2], states.t
             # `previous`: the orbital planner's avoided obstacle (the only planner `supported`)
             ids, present, total = neighbours.compact(
-                neighbours.listed(origin, t0, world, p, states.memory.obstacle, reach), capacity)
+                neighbours.listed(origin, t0, world, p, states.memory.obstacle, reach, states.metrics.min_clearance),
+                capacity)
             seen = neighbours.view(world, ids, present)
             states = dataclasses.replace(states, memory=planner.reindex(states.memory,
                                                                         lambda k: neighbours.to_view(k, ids)))
@@ -406,8 +407,8 @@ def run(
     world-steps and the seconds spent compiling (or loading from JAX's persistent cache) the programs.
     `lists` maps an activation (`Params.orbital`: True orbital, False reactive) to the capacity K of the
     candidate lists its configurations run with (`neighbours`; where `neighbours.supported` and K is below
-    the slot count; their configurations then run in a program of their own per activation). A chunk
-    where a list failed a job (overflow, or a run faster than its skin) is recomputed with the full pass,
+    the slot count; their configurations then run in a program of their own per activation). The worlds
+    where a list failed a job (overflow, or a run faster than its skin) are recomputed with the full pass,
     and the column `list_overflow` (present whenever lists ran) says which jobs that was.
     """
     num_steps = horizon(configs) if num_steps is None else num_steps

@@ -87,5 +87,5 @@ def test_the_obstacle_table_times_both_settings_at_each_count():
     assert [(r["obstacles"], r["lists"]) for r in rows] == [(100, "off"), (100, "auto")]
     off, auto = rows
     assert off["size_m"] == auto["size_m"] == 32.0 and off["live_steps"] == auto["live_steps"] > 0
-    assert off["capacity_reactive"] is None and auto["capacity_reactive"] == 24 and auto["capacity_orbital"] is None
+    assert off["capacity_reactive"] is None and auto["capacity_reactive"] == 32 and auto["capacity_orbital"] is None
     assert off["cost_vs_first"] == 1.0 and auto["cost_vs_first"] > 0 and auto["list_overflow"] >= 0

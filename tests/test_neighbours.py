@@ -84,6 +84,19 @@ def test_an_overflowing_list_and_an_outrun_skin_are_caught_and_recomputed():
     np.testing.assert_array_equal(listed["list_overflow"], [[1, 0], [1, 0], [1, 1]])
 
 
+def test_the_nearest_obstacle_is_listed_when_nothing_constrains_the_robot():
+    """One obstacle 2.7 m off the way (its gap to the robot's disc) never enters Algorithm 1's test, but
+    it is the nearest: min_clearance is its gap, with lists as without (the clearance band holds it)."""
+    with jax.enable_x64(True):
+        beside = stack_worlds([make_world((11.0, 11.0), (25.0, 25.0), [[18.0 - 3.0, 18.0 + 3.0, 0.7]], num_slots=4)])
+        configs = survey.make_configs(Params().replace(t_max=60.0), MODES)
+        kw = dict(chunk=1, dtype=np.float64, progress=False, slots=2, min_slots=None)
+        full = survey.run(survey.slicer(beside), 1, configs, **kw)
+        listed = survey.run(survey.slicer(beside), 1, configs, lists={True: 1, False: 1}, **kw)
+    assert _outcomes_equal(full, listed) == [] and not listed["list_overflow"].any()
+    assert np.all(full["time_avoiding"] == 0) and np.all(full["min_clearance"] < 4.0)
+
+
 def test_compact_lists_the_first_slots_in_order():
     rng = np.random.default_rng(3)
     mask = rng.random((37, 5)) < np.array([0.0, 0.1, 0.5, 0.9, 1.0])
