@@ -166,3 +166,18 @@ def auto_capacities(family, params: Sequence[Params], periods: int) -> dict | No
                   for orbital in (True, False)}
     return {orbital: k for orbital, k in capacities.items() if 2 * k <= family.slots} or None
 
+
+def rebuild(states, rows: World, params: Params, previous, capacity: int, reach):
+    """Every slot's list and view at once, from `rows`: each slot's world with its slot axis first
+    (obstacles (slots, N, 3)), so that a world's N obstacles lie together and the listing pass, the count
+    and the search run along them; `states`, `params`, `previous` and `reach` are the survey's, slot axis
+    last. Returns the views (slot axis last, `view`), the listed slots (K, slots) and how many each world
+    lists."""
+    def one(pose, t, least, world, params, previous, reach):
+        ids, present, total = compact(listed(pose[:2], t, world, params, previous, reach, least), capacity)
+        return view(world, ids, present), ids, total
+
+    seen, ids, total = jax.vmap(one, in_axes=(1, 0, 0, 0, 0, 0, 0))(states.pose, states.t, states.metrics.min_clearance,
+                                                                   rows, params, previous, reach)
+    return jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), seen), ids.T, total
+

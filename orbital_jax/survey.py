@@ -220,51 +220,55 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     # A slot's world is a column of the chunk's worlds laid out slots-last; with candidate lists (large
     # worlds), a row of the worlds as given, then moved: that gather reads N × 3 contiguous numbers per slot
     # and saves a third of a 400-obstacle period (at 25 obstacles the column costs 4 % less).
-    columns = _slots_last(worlds) if capacity is None else None
+    # With candidate lists a slot carries its world without the obstacles (`_header`): the rebuilds read
+    # them from the chunk (`rows_of`), and the step and the outcome from the list's view.
+    columns = _slots_last(worlds if capacity is None else _header(worlds))
 
     def inputs(job):  # world-major job order: the configs of one world are neighbours
         job = jnp.maximum(job, 0)
-        world = _slot_gather(columns, job // num_configs) if capacity is None else \
-            _slots_last(_gather(worlds, job // num_configs))
-        return world, _gather(params, job % num_configs)
+        return _slot_gather(columns, job // num_configs), _gather(params, job % num_configs)
 
-    def block(states, world, p, failed):
+    def rows_of(job):  # each slot's world, slot axis first: a list's rebuild reads its N obstacles so
+        return _gather(worlds, jnp.maximum(job, 0) // num_configs)
+
+    def block(states, world, p, failed, job):
         """REFILL_EVERY periods of every slot (a job stops at num_steps inside a block), on the slots'
-        candidate lists when there are some (rebuilt here; `failed` gathers their failures)."""
+        candidate lists when there are some (rebuilt here from the chunk's worlds; `failed` gathers their
+        failures). Returns the states, the failures and the world their final poses are judged on: with
+        lists, the list's view, which holds the nearest obstacles of every pose within the skin."""
         seen = world
         if capacity is not None:
-            reach = neighbours.skin(p, world, REFILL_EVERY)
+            # one period more than the block: the block's last pose is judged on the view too
+            reach = neighbours.skin(p, world, REFILL_EVERY + 1)
             origin, t0 = states.pose[:2], states.t
             # `previous`: the orbital planner's avoided obstacle (the only planner `supported`)
-            ids, present, total = neighbours.compact(
-                neighbours.listed(origin, t0, world, p, states.memory.obstacle, reach, states.metrics.min_clearance),
-                capacity)
-            seen = neighbours.view(world, ids, present)
+            seen, ids, total = neighbours.rebuild(states, rows_of(job), p, states.memory.obstacle, capacity, reach)
             states = dataclasses.replace(states, memory=planner.reindex(states.memory,
                                                                         lambda k: neighbours.to_view(k, ids)))
             failed = failed | (total > capacity)
 
         def period(_, carry):
             s, failed = carry
-            if capacity is not None:
-                failed = failed | (neighbours.stale(s.pose[:2], s.t, origin, t0, world, p, reach)
-                                   & ~finished(s, p) & (s.t < num_steps))
             stepped = step(s, seen, p, planner, noise)
-            return jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s), failed
+            new = jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s)
+            if capacity is not None:  # every pose a period moves to (the next one perceives from it, or the
+                moved = ~finished(s, p) & (s.t < num_steps)  # outcome judges it) is within the skin
+                failed = failed | (moved & neighbours.stale(new.pose[:2], new.t, origin, t0, world, p, reach))
+            return new, failed
 
         states, failed = jax.lax.fori_loop(0, REFILL_EVERY, period, (states, failed))
         if capacity is not None:
             states = dataclasses.replace(states, memory=planner.reindex(states.memory,
                                                                         lambda k: neighbours.from_view(k, ids)))
-        return states, failed
+        return states, failed, seen
 
     def body(carry):  # the slots' worlds and params are carried: gathered once per refill
         (states, job, world, p, failed), next_job, (results, list_failed), periods = carry
-        states, failed = block(states, world, p, failed)
+        states, failed, judged = block(states, world, p, failed, job)
         handing_in = (job >= 0) & (finished(states, p) | (states.t >= num_steps))
         slot_of = jnp.where(handing_in, job, jobs)  # out of range: dropped
         results = jax.tree.map(lambda r, o: r.at[slot_of].set(o, mode="drop"), results,
-                               outcome(states, world, p))
+                               outcome(states, judged, p))
         list_failed = list_failed.at[slot_of].set(failed, mode="drop")
         new_job = next_job + jnp.cumsum(handing_in, dtype=jnp.int32) - 1
         refill = handing_in & (new_job < live_jobs)
@@ -296,6 +300,18 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     by_config = jax.tree.map(lambda r: jnp.swapaxes(r.reshape((num_worlds, num_configs) + r.shape[1:]), 0, 1),
                              results)
     return by_config[0], jnp.stack(periods), by_config[1]
+
+
+def _header(worlds: World) -> World:
+    """The worlds without their obstacles (one invalid slot each) and with the obstacles' speeds only
+    (`neighbours.skin` reads them): what a slot carries while its candidate list holds the obstacles."""
+    count = worlds.start.shape[0]
+    moving = None
+    if worlds.motion is not None:  # the fastest obstacle's velocity stands for all (only its speed is read)
+        speed = jnp.max(jnp.hypot(worlds.motion.velocity[..., 0], worlds.motion.velocity[..., 1]), axis=1)
+        moving = dataclasses.replace(worlds.motion, velocity=jnp.stack([speed, jnp.zeros_like(speed)], -1)[:, None])
+    return dataclasses.replace(worlds, obstacles=jnp.zeros((count, 1, 3), worlds.obstacles.dtype),
+                               valid=jnp.zeros((count, 1), bool), motion=moving)
 
 
 def _pad(batch: World, size: int) -> World:
