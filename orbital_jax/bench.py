@@ -299,7 +299,7 @@ def obstacle_child(obstacles: int, lists: str, num_worlds: int, slots: int, min_
     base = Params()
     configs = survey.make_configs(base, ["orbital", "reactive"])
     batch = jax.tree.map(np.asarray, worlds.generate(0, np.arange(num_worlds), family, params=base))
-    capacities = neighbours.auto_capacities(family, [base], survey.REFILL_EVERY) if lists == "auto" else None
+    capacities = neighbours.auto_capacities(family, [base], survey.LIST_PERIODS) if lists == "auto" else None
     devices = len(jax.local_devices())
     kw = dict(chunk=chunk, progress=False, slots=slots, min_slots=min_slots, devices=devices, lists=capacities)
     survey.run(survey.slicer(batch), num_worlds, configs, **kw)  # compiles

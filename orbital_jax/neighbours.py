@@ -23,7 +23,8 @@ element, and every reduction over obstacles is a minimum, an `any` or a first in
 the outcomes are the full pass's bit for bit.
 
 A rebuild happens at the start of each block of `survey.REFILL_EVERY` periods (when the survey refills
-its slots, every slot at once: no branch), so `skin` = (v_max + s_max) dt · REFILL_EVERY covers a block
+its slots, every slot at once: no branch), so `skin` = (v_max + s_max) dt · `survey.LIST_PERIODS` (a
+block and one period more: the block's last pose, which the outcome judges on the view) covers a block
 for any configuration whose speed stays within v_max. A list that overflows (more than K listed), or a
 run that moves farther than `skin` within a block (the free attraction has no speed bound), is detected
 and reported (`stale`), never used silently: the survey recomputes those worlds with the full pass.

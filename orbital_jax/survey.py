@@ -178,6 +178,9 @@ def _slots_last(tree):
 # Periods between two refills. A refill costs about two and a half periods per slot; a paper-survey job
 # runs about 1250 periods, so a finished job's wait (16 periods on average) costs less (docs/benchmarks.md).
 REFILL_EVERY = 32
+# The periods a candidate list's skin covers (`neighbours.skin`): a block's, and one more, for its last pose
+# (which the outcome judges on the list's view) to lie strictly within the skin of a run at v_max.
+LIST_PERIODS = REFILL_EVERY + 1
 
 
 def slot_widths(slots: int, min_slots: int | None = None) -> tuple[int, ...]:
@@ -238,8 +241,7 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
         lists, the list's view, which holds the nearest obstacles of every pose within the skin."""
         seen = world
         if capacity is not None:
-            # one period more than the block: the block's last pose is judged on the view too
-            reach = neighbours.skin(p, world, REFILL_EVERY + 1)
+            reach = neighbours.skin(p, world, LIST_PERIODS)
             origin, t0 = states.pose[:2], states.t
             # `previous`: the orbital planner's avoided obstacle (the only planner `supported`)
             seen, ids, total = neighbours.rebuild(states, rows_of(job), p, states.memory.obstacle, capacity, reach)
