@@ -220,11 +220,10 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     jobs = num_configs * num_worlds
     live_jobs = num_configs * num_valid
 
-    # A slot's world is a column of the chunk's worlds laid out slots-last; with candidate lists (large
-    # worlds), a row of the worlds as given, then moved: that gather reads N × 3 contiguous numbers per slot
-    # and saves a third of a 400-obstacle period (at 25 obstacles the column costs 4 % less).
-    # With candidate lists a slot carries its world without the obstacles (`_header`): the rebuilds read
-    # them from the chunk (`rows_of`), and the step and the outcome from the list's view.
+    # A slot's world is a column of the chunk's worlds laid out slots-last. With candidate lists a slot
+    # carries its world without the obstacles (`_header`): the rebuilds read them from the chunk
+    # (`rows_of`), and the step and the outcome read the list's view (`block`'s `seen`), never this header,
+    # which would run obstacle-free.
     columns = _slots_last(worlds if capacity is None else _header(worlds))
 
     def inputs(job):  # world-major job order: the configs of one world are neighbours

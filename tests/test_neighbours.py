@@ -127,3 +127,21 @@ def test_lists_are_refused_where_they_would_change_the_results():
     assert not neighbours.supported(orbital.Orbital(extended=True), Noise())
     assert not neighbours.supported(apf.resolve(Params()), Noise())
     assert not neighbours.supported(orbital.Orbital(), Noise(perception=True))
+
+
+@pytest.mark.parametrize("num_steps", [0, 32, 45])
+def test_lists_hold_at_every_horizon_with_and_without_stopping_on_collision(num_steps):
+    """Horizons inside, at and across a block's end (the last pose is judged on the list's view), a world
+    that starts in its target, and runs that stop at their first collision: the full pass's outcomes."""
+    with jax.enable_x64(True):
+        far = [[40.0 + 2.0 * i, 5.0, 0.5] for i in range(26)]
+        scenes = stack_worlds([make_world(s, t, near + far, num_slots=30) for s, t, near in (
+            ((11.0, 11.0), (11.1, 11.1), [[11.0, 12.6, 0.5], [12.5, 11.0, 0.4]]),  # done at t = 0
+            ((0.0, 0.0), (30.0, 0.0), [[6.0, 1.3, 0.5], [9.0, -1.4, 0.5]]),  # between two
+            ((0.0, 0.0), (30.0, 0.0), [[4.0, 2.2, 0.5], [7.0, -2.0, 0.5]]))])
+        for stop in (False, True):
+            configs = survey.make_configs(Params().replace(t_max=30.0, stop_on_collision=stop), MODES)
+            kw = dict(chunk=3, dtype=np.float64, progress=False, slots=4, min_slots=None, num_steps=num_steps)
+            full = survey.run(survey.slicer(scenes), 3, configs, **kw)
+            listed = survey.run(survey.slicer(scenes), 3, configs, lists={True: 2, False: 2}, **kw)
+            assert _outcomes_equal(full, listed) == [] and not listed["list_overflow"].any()
