@@ -58,7 +58,7 @@ def supported(planner, noise: Noise) -> bool:
     return planner == Orbital() and noise == Noise()
 
 
-def _fastest(world: World):
+def fastest(world: World):
     """The speed of the world's fastest obstacle [m/s] (0 when none moves)."""
     if world.motion is None:
         return 0.0
@@ -67,7 +67,7 @@ def _fastest(world: World):
 
 def skin(params: Params, world: World, periods: int):
     """How far the robot (at v_max) and the fastest obstacle together move in `periods` periods [m]."""
-    return (params.v_max + _fastest(world)) * params.dt * periods
+    return (params.v_max + fastest(world)) * params.dt * periods
 
 
 def listed(p, t, world: World, params: Params, previous, reach, least=jnp.inf):
@@ -137,7 +137,7 @@ def from_view(index, ids):
 def stale(p, t, origin, t0, world: World, params: Params, reach):
     """Whether a list built at `origin` after `t0` periods may miss an obstacle at position p after t
     periods: the robot and the fastest obstacle have together moved farther than `reach`."""
-    moved = jnp.hypot(p[0] - origin[0], p[1] - origin[1]) + _fastest(world) * (t - t0) * params.dt
+    moved = jnp.hypot(p[0] - origin[0], p[1] - origin[1]) + fastest(world) * (t - t0) * params.dt
     return moved > reach
 
 

@@ -309,7 +309,7 @@ def _header(worlds: World) -> World:
     count = worlds.start.shape[0]
     moving = None
     if worlds.motion is not None:  # the fastest obstacle's velocity stands for all (only its speed is read)
-        speed = jnp.max(jnp.hypot(worlds.motion.velocity[..., 0], worlds.motion.velocity[..., 1]), axis=1)
+        speed = jax.vmap(neighbours.fastest)(worlds)
         moving = dataclasses.replace(worlds.motion, velocity=jnp.stack([speed, jnp.zeros_like(speed)], -1)[:, None])
     return dataclasses.replace(worlds, obstacles=jnp.zeros((count, 1, 3), worlds.obstacles.dtype),
                                valid=jnp.zeros((count, 1), bool), motion=moving)
