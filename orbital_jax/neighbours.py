@@ -46,6 +46,7 @@ import jax.numpy as jnp
 
 from . import motion, perception
 from .noise import Noise
+from .safe import safe_divide
 from .types import Params, World
 
 SLACK = 1e-4  # [m] added to the listing radii (with 64 ulps of the coordinates): a rounding never matters
@@ -80,7 +81,23 @@ def listed(p, t, world: World, params: Params, previous, reach, least=jnp.inf):
     # metres in a large world: 1e-4 m in float32), so the radii get that much more too.
     scale = jnp.max(jnp.abs(world.target), axis=0) + jnp.max(jnp.abs(p), axis=0) + reach
     radius = reach + SLACK + 64.0 * jnp.finfo(world.obstacles.dtype).eps * scale
-    constrained = jnp.where(params.orbital, d_seg, d_ro) <= r_infl + radius
+    distance = jnp.where(params.orbital, d_seg, d_ro)
+    # Rule 1 picks, at every pose within `reach`, an obstacle no farther (nearness) than any obstacle that
+    # is constrained at all of them ('firm'), so only obstacles within 2 reach of the least firm nearness
+    # can be picked. The segment's nearest point to a centre, p + λ(T − p), moves by (1 − λ)|Δp|: far
+    # along the segment an obstacle stays constrained (a moving one moves itself: no such factor).
+    slack = 2.0 * (radius - reach)
+    if world.motion is None:
+        ux, uy = world.target[0] - p[0], world.target[1] - p[1]
+        lam = jnp.clip(safe_divide((now.obstacles[:, 0] - p[0]) * ux + (now.obstacles[:, 1] - p[1]) * uy,
+                                   ux * ux + uy * uy), 0.0, 1.0)
+        drift = jnp.where(params.orbital, 1.0 - lam, 1.0)
+    else:
+        drift = 1.0
+    firm = now.valid & (distance + drift * reach + slack <= r_infl)
+    nearness = d_ro - jnp.where(params.rule1_edge, r_infl, 0.0)
+    bound = jnp.min(jnp.where(firm, nearness, jnp.inf), axis=0)
+    constrained = (distance <= r_infl + radius) & (nearness <= bound + 2.0 * radius)
     gap = jnp.where(now.valid, d_ro - params.robot_radius - now.obstacles[:, 2], jnp.inf)
     nearest = gap <= jnp.minimum(jnp.min(gap, axis=0) + 2.0 * radius, least + radius)
     n = world.valid.shape[0]
@@ -91,20 +108,34 @@ def listed(p, t, world: World, params: Params, previous, reach, least=jnp.inf):
 def compact(mask, capacity: int):
     """The first `capacity` slots where `mask` (N, ...) holds, in increasing order, as (capacity, ...)
     int32 slot indices, whether each entry is one (fewer than `capacity` listed: the rest are padding, slot
-    N − 1) and how many slots `mask` holds. Entry j is the first slot where the running count of `mask`
-    reaches j + 1, found by a branch-free binary search on that count (log2 N gathers per entry)."""
+    N − 1) and how many slots `mask` holds.
+
+    The mask is packed into 32-bit words (slot 32 w + b at bit b of word w), so the running count is
+    over N / 32 word population counts, not over N slots. Entry j (rank j) lies in the first word whose
+    running count exceeds j (a comparison against every word's: no gather), at the bit where that word's
+    count from its low end reaches the remaining rank (a branch-free select in five halvings)."""
     n = mask.shape[0]
-    # (N, ...), nondecreasing along the slots; an associative scan: XLA's CPU cumsum is a quadratic reduce-window
-    count = jax.lax.associative_scan(jnp.add, mask.astype(jnp.int32), axis=0)
-    wanted = jnp.arange(1, capacity + 1, dtype=jnp.int32).reshape((capacity,) + (1,) * (mask.ndim - 1))
-    wanted = jnp.broadcast_to(wanted, (capacity,) + mask.shape[1:])
-    lo, hi = jnp.zeros_like(wanted), jnp.full_like(wanted, n)
-    for _ in range(max(1, math.ceil(math.log2(n + 1)))):
-        mid = (lo + hi) // 2
-        short = jnp.take_along_axis(count, jnp.minimum(mid, n - 1), axis=0, mode="promise_in_bounds") < wanted
-        lo, hi = jnp.where(short, mid + 1, lo), jnp.where(short, hi, mid)
-    total = count[-1]
-    return jnp.minimum(lo, n - 1), wanted <= total, total
+    words = -(-n // 32)
+    batch = mask.shape[1:]
+    lanes = (1,) * len(batch)
+    bits = jnp.pad(mask, ((0, 32 * words - n),) + ((0, 0),) * len(batch)).reshape((words, 32) + batch)
+    shift = jnp.arange(32, dtype=jnp.uint32).reshape((1, 32) + lanes)
+    word = jnp.sum(bits.astype(jnp.uint32) << shift, axis=1, dtype=jnp.uint32)  # disjoint bits: the sum is an or
+    count = jax.lax.population_count(word).astype(jnp.int32)
+    upto = jnp.cumsum(count, axis=0)  # (words, ...) the slots listed up to each word's end
+    total = upto[-1]
+    rank = jnp.arange(capacity, dtype=jnp.int32).reshape((capacity,) + lanes)
+    w = jnp.minimum(jnp.sum(upto[None] <= rank[:, None], axis=1, dtype=jnp.int32), words - 1)
+    w = jnp.broadcast_to(w, (capacity,) + batch)
+    held = jnp.take_along_axis(word, w, axis=0, mode="promise_in_bounds")
+    r = rank - jnp.take_along_axis(upto - count, w, axis=0, mode="promise_in_bounds")  # rank within the word
+    bit = jnp.zeros_like(r)
+    for width in (16, 8, 4, 2, 1):  # the r-th set bit: skip the low `width` bits when they hold at most r
+        low = jax.lax.population_count((held >> bit.astype(jnp.uint32)) & jnp.uint32((1 << width) - 1))
+        skip = r >= low.astype(jnp.int32)
+        r, bit = jnp.where(skip, r - low.astype(jnp.int32), r), jnp.where(skip, bit + width, bit)
+    present = rank < total
+    return jnp.where(present, 32 * w + bit, n - 1), present, total
 
 
 def view(world: World, ids, present) -> World:
@@ -141,29 +172,46 @@ def stale(p, t, origin, t0, world: World, params: Params, reach):
     return moved > reach
 
 
-def capacity_for(slots: int, density: float, side: float, r_max: float, params: Params, orbital: bool,
-                 periods: int, speed: float = 0.0) -> int:
-    """A list capacity K for worlds of `slots` obstacle slots at `density` obstacles per m² in a square of
-    `side` metres whose obstacles move at up to `speed` m/s: the expected count of obstacles within R_I +
-    skin of the longest segment [p, T] (the square's diagonal; for reactive activation, within R_R +
-    R_O + margin + 2 skin of p, which holds the clearance band near obstacles), at the largest radius, plus
-    four standard deviations (a Poisson count) and 8, rounded up to a multiple of 8 and at most `slots`."""
-    skin = (float(params.v_max) + speed) * float(params.dt) * periods
-    reach = float(params.robot_radius) + r_max + float(params.margin) + skin * (1.0 if orbital else 2.0)
-    length = math.sqrt(2.0) * side if orbital else 0.0
-    mean = density * (2.0 * reach * length + math.pi * reach * reach)
-    k = int(math.ceil((mean + 4.0 * math.sqrt(mean) + 8.0) / 8.0)) * 8
-    return min(k, slots)
+PROBE_WORLDS, PROBE_POSES = 64, 16  # the sample `occupancy` measures a family's lists on
+HEADROOM = 1.25  # capacity over the most obstacles the sample listed (jax-md's capacity_multiplier)
+
+
+@jax.jit
+def _counts(positions, batch: World, params: Params, periods):
+    """(poses, worlds) how many obstacles `listed` holds at each position of each world of `batch`."""
+    def one(p, world):
+        return jnp.sum(listed(p, 0, world, params, jnp.int32(-1), skin(params, world, 1) * periods), axis=0)
+
+    return jax.vmap(jax.vmap(one), in_axes=(0, None))(positions, batch)
+
+
+def occupancy(batch: World, params: Params, periods: int, poses: int = PROBE_POSES) -> int:
+    """The most obstacles a list of a skin of `periods` periods holds (`listed` at t = 0, nothing avoided
+    before, no clearance yet) at `poses` positions per world of `batch` (leading axis), drawn uniformly on
+    the rectangle between each world's start and target from a fixed stream: the same batch and params
+    always give the same count."""
+    start, target = jnp.asarray(batch.start), jnp.asarray(batch.target)
+    u = jax.random.uniform(jax.random.key(0), (poses,) + start.shape, start.dtype)
+    return int(jnp.max(_counts(start + u * (target - start), batch, params, periods)))
+
+
+def capacity(count: int, slots: int) -> int:
+    """A list capacity for a measured `count`: HEADROOM times it plus 8, rounded up to a multiple of 8,
+    at most `slots`."""
+    return min(slots, int(math.ceil((HEADROOM * count + 8.0) / 8.0)) * 8)
 
 
 def auto_capacities(family, params: Sequence[Params], periods: int) -> dict | None:
-    """The capacities of `capacity_for` for a `worlds.Family`'s orbital and reactive configurations
-    (`survey.run`'s `lists`; the largest over the configurations' `params`), each kept only where it is at
-    most half the family's slots (above, the rebuilds and a program of its own cost more than the slots
-    saved); None if neither is."""
-    density = family.slots / family.size ** 2
-    capacities = {orbital: max(capacity_for(family.slots, density, family.size, family.r_max, p, orbital, periods,
-                                            family.obstacle_speed) for p in params)
+    """The capacities (`survey.run`'s `lists`) of a `worlds.Family`'s orbital and reactive configurations:
+    `capacity` of the `occupancy` of PROBE_WORLDS worlds of the family (seed 0; the largest over the
+    configurations' `params`), each kept only where it is at most half the family's slots (above, the
+    rebuilds and a program of its own cost more than the slots saved); None if neither is. A run that
+    lists more than its capacity somewhere is not wrong, only slower: `survey` recomputes it."""
+    from .worlds import generate
+
+    sample = generate(0, jnp.arange(PROBE_WORLDS), family, params=params[0])
+    capacities = {orbital: capacity(max(occupancy(sample, p.replace(orbital=orbital), periods) for p in params),
+                                    family.slots)
                   for orbital in (True, False)}
     return {orbital: k for orbital, k in capacities.items() if 2 * k <= family.slots} or None
 

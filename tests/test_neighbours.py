@@ -10,7 +10,9 @@ import jax
 import numpy as np
 import pytest
 
-from orbital_jax import Params, make_world, neighbours, stack_worlds, survey, worlds
+import jax.numpy as jnp
+
+from orbital_jax import Params, make_world, neighbours, perception, selection, stack_worlds, survey, worlds
 from orbital_jax.campaign import _pad_slots
 from orbital_jax.types import Motion
 
@@ -49,7 +51,7 @@ def compared():
         batch = _family_worlds(params)
         kw = dict(chunk=len(batch.start), dtype=np.float64, progress=False, slots=128, min_slots=64)
         full = survey.run(survey.slicer(batch), len(batch.start), configs, **kw)
-        listed = survey.run(survey.slicer(batch), len(batch.start), configs, lists={True: 56, False: 24}, **kw)
+        listed = survey.run(survey.slicer(batch), len(batch.start), configs, lists={True: 32, False: 24}, **kw)
         return full, listed
 
 
@@ -95,6 +97,52 @@ def test_the_nearest_obstacle_is_listed_when_nothing_constrains_the_robot():
         listed = survey.run(survey.slicer(beside), 1, configs, lists={True: 1, False: 1}, **kw)
     assert _outcomes_equal(full, listed) == [] and not listed["list_overflow"].any()
     assert np.all(full["time_avoiding"] == 0) and np.all(full["min_clearance"] < 4.0)
+
+
+def _picked_and_nearest(p, world, params):
+    """Rule 1's pick at p (−1 when nothing constrains the robot), the obstacle nearest the robot's disc and
+    its gap (the clearance)."""
+    d_ro, d_to, d_pro, d_seg, r_infl = perception.perceive(p, world, params)
+    candidates = selection.constrained(d_ro, d_seg, r_infl, world.valid, params.orbital)
+    k, avoid = selection.rule1(candidates, d_ro - r_infl, d_pro, d_to)
+    gap = jnp.where(world.valid, d_ro - params.robot_radius - world.obstacles[:, 2], jnp.inf)
+    return jnp.where(avoid, k, -1), jnp.argmin(gap), jnp.min(gap)
+
+
+@pytest.mark.parametrize("orbital", [True, False])
+@pytest.mark.parametrize("least", [0.0, np.inf])
+def test_every_obstacle_rule1_may_pick_within_the_skin_is_listed(orbital, least):
+    """The listing criteria at their limit, float64: from each of 16 build positions in each of 64 worlds,
+    the robot moved by 0.95–1.0 of the skin in 64 directions (the worst case of every bound), with a
+    least clearance so far of 0 (the clearance band then holds only obstacles within a skin of the
+    robot's disc: Rule 1's bounds alone list the rest) and none yet. At every such pose, the obstacle
+    Rule 1 picks and the one nearest the robot's disc are on the list built at the start (the nearest
+    unless its gap stays above the least clearance: then no metric changes); and the list is much shorter
+    than the world, so the bounds do cut."""
+    with jax.enable_x64(True):
+        params = Params().replace(orbital=orbital)
+        family = worlds.make_family("paper", obstacles=400, size=64.0)
+        batch = worlds.generate(5, np.arange(64), family, params=params)
+        rng = np.random.default_rng(11)
+        start, target = np.asarray(batch.start), np.asarray(batch.target)
+        origin = start + rng.random((16, 64, 1)) * (target - start)
+        reach = float(neighbours.skin(params, batch, survey.LIST_PERIODS))
+        angle = rng.uniform(0.0, 2.0 * np.pi, (64, 16, 64))
+        moved = reach * rng.uniform(0.95, 1.0, angle.shape)[..., None] * np.stack([np.cos(angle), np.sin(angle)], -1)
+
+        def check(origin, moved, world):
+            held = neighbours.listed(origin, 0, world, params, jnp.int32(-1), reach, least)
+            picked, nearest, gap = jax.vmap(lambda d: _picked_and_nearest(origin + d, world, params))(moved)
+            # the nearest obstacle may be left out where it stays above the least clearance (no metric changes)
+            return jnp.all((picked < 0) | held[jnp.maximum(picked, 0)]) & jnp.all(held[nearest] | (gap > least)), \
+                jnp.sum(held), \
+                jnp.mean(picked >= 0)
+
+        held_all, count, avoiding = jax.jit(jax.vmap(jax.vmap(check), in_axes=(0, 0, None)))(
+            origin, np.moveaxis(moved, 0, 2), batch)
+    assert bool(np.all(held_all))
+    assert float(np.mean(avoiding)) > 0.5  # the poses do constrain the robot: Rule 1 picks
+    assert np.max(count) < 0.2 * 400  # the orbital band alone holds about 60 obstacles here
 
 
 def test_compact_lists_the_first_slots_in_order():
