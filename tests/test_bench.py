@@ -81,11 +81,12 @@ def test_help_is_complete(capsys):
 
 def test_the_obstacle_table_times_both_settings_at_each_count():
     """Each count runs without and with candidate lists in a process of its own, on the same worlds
-    (the same live steps); at 100 obstacles (side 32 m) the reactive configurations get a list and the
-    orbital ones, whose segment reaches further, do not (their capacity would pass half the slots)."""
+    (the same live steps); at 100 obstacles (side 32 m) both activations get a list, of at most half the
+    slots (a larger one is not used)."""
     rows = bench_timings.obstacle_table([100], 4, 8, 4, 4)
     assert [(r["obstacles"], r["lists"]) for r in rows] == [(100, "off"), (100, "auto")]
     off, auto = rows
     assert off["size_m"] == auto["size_m"] == 32.0 and off["live_steps"] == auto["live_steps"] > 0
-    assert off["capacity_reactive"] is None and auto["capacity_reactive"] == 32 and auto["capacity_orbital"] is None
+    assert off["capacity_reactive"] is None and off["capacity_orbital"] is None
+    assert all(auto[k] % 8 == 0 and 0 < auto[k] <= 50 for k in ("capacity_orbital", "capacity_reactive"))
     assert off["cost_vs_first"] == 1.0 and auto["cost_vs_first"] > 0 and auto["list_overflow"] >= 0
