@@ -299,7 +299,7 @@ def obstacle_child(obstacles: int, lists: str, num_worlds: int, slots: int, min_
     base = Params()
     configs = survey.make_configs(base, ["orbital", "reactive"])
     batch = jax.tree.map(np.asarray, worlds.generate(0, np.arange(num_worlds), family, params=base))
-    capacities = neighbours.auto_capacities(family, [base], survey.LIST_PERIODS) if lists == "auto" else None
+    capacities = neighbours.auto_capacities(family, [base], survey.REFILL_EVERY) if lists == "auto" else None
     devices = len(jax.local_devices())
     kw = dict(chunk=chunk, progress=False, slots=slots, min_slots=min_slots, devices=devices, lists=capacities)
     survey.run(survey.slicer(batch), num_worlds, configs, **kw)  # compiles
@@ -308,13 +308,14 @@ def obstacle_child(obstacles: int, lists: str, num_worlds: int, slots: int, min_
     results = survey.run(survey.slicer(batch), num_worlds, configs, stats=stats, **kw)
     wall = time.perf_counter() - started
     return {"obstacles": obstacles, "size_m": side, "lists": lists,
-            "capacity_orbital": (capacities or {}).get(True), "capacity_reactive": (capacities or {}).get(False),
+            **{f"lists_{name}": str(capacities[orbital]) if orbital in (capacities or {}) else None
+               for orbital, name in ((True, "orbital"), (False, "reactive"))},
             "worlds": num_worlds, "devices": devices, "wall_s": wall, "live_steps": stats["live_steps"],
             "rate": stats["live_steps"] / wall, "ns_per_step_per_core": 1e9 * wall * devices / stats["live_steps"],
             "list_overflow": int(results.get("list_overflow", np.zeros(1)).sum())}
 
 
-OBSTACLE_COLUMNS = ["obstacles", "size_m", "lists", "capacity_orbital", "capacity_reactive", "rate",
+OBSTACLE_COLUMNS = ["obstacles", "size_m", "lists", "lists_orbital", "lists_reactive", "rate",
                     "ns_per_step_per_core", "cost_vs_first", "list_overflow"]
 
 

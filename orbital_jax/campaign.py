@@ -65,14 +65,14 @@ class Plan:
         `lists`): `lists` itself for both when a number, None when "off"; with "auto", from the group's
         family (`neighbours.auto_capacities`), and None for a world file."""
         from .neighbours import auto_capacities
-        from .survey import LIST_PERIODS
+        from .survey import REFILL_EVERY
 
         family = self.families[g]
         if lists == "off" or (lists == "auto" and family is None):
             return None
         if lists != "auto":
             return {True: int(lists), False: int(lists)}
-        return auto_capacities(family, [self.configs[c].params for c in self.groups[g]], LIST_PERIODS)
+        return auto_capacities(family, [self.configs[c].params for c in self.groups[g]], REFILL_EVERY)
 
 
 def make_plan(base: Params, modes: Sequence[str], sweep: dict, points: Sequence[tuple], seed: int,

@@ -6,8 +6,13 @@ that can change the period's outcome until the robot has moved `skin` metres:
 
 - Algorithm 1's test: D_i ≤ R_I,i + skin, D_i the distance from the centre to the segment [p, T]
   (orbital) or to p (reactive). The distance from a fixed point to [p, T] changes by at most the robot's
-  displacement (the segment's points λp + (1 − λ)T move by λ|Δp|), and to p by exactly that, so an
-  obstacle left out is not constrained before the robot has moved `skin`.
+  displacement (the segment's points p + λ(T − p) move by (1 − λ)|Δp|), and to p by exactly that, so an
+  obstacle left out is not constrained before the robot has moved `skin`. Of those, only obstacles
+  whose nearness n_i (Rule 1's key, D_RO,i − R_I,i) is within 2 skin of the least nearness of a *firm*
+  obstacle, one constrained at every pose within the skin (D_i + (1 − λ_i) skin ≤ R_I,i, λ_i the place
+  along [p, T] nearest the centre; D_i + skin ≤ R_I,i for moving obstacles or reactive activation):
+  Rule 1 picks no obstacle of a larger nearness than a constrained one, and nearness moves by at most
+  the displacement.
 - the clearance: obstacles whose gap D_RO,i − R_R − R_O,i is within 2 skin of the least gap, or within
   one skin of the run's least clearance so far, m, whichever is lower. The obstacle nearest the robot at
   any later pose within `skin` was within 2 skin of the least gap; an obstacle more than a skin above m
@@ -22,12 +27,17 @@ s_max the fastest obstacle's speed and t the time since the build. The step then
 element, and every reduction over obstacles is a minimum, an `any` or a first index in slot order, so
 the outcomes are the full pass's bit for bit.
 
-A rebuild happens at the start of each block of `survey.REFILL_EVERY` periods (when the survey refills
-its slots, every slot at once: no branch), so `skin` = (v_max + s_max) dt · `survey.LIST_PERIODS` (a
-block and one period more: the block's last pose, which the outcome judges on the view) covers a block
-for any configuration whose speed stays within v_max. A list that overflows (more than K listed), or a
-run that moves farther than `skin` within a block (the free attraction has no speed bound), is detected
-and reported (`stale`), never used silently: the survey recomputes those worlds with the full pass.
+The lists come in tiers (`Tiers`): tier 0 is rebuilt from the N slots at the start of each refill
+interval of the survey (every slot at once: no branch), each further tier from the view of the one before,
+more often, and the step reads the last one. A tier listed from the view of a tier whose skin covers its
+own is exact too: what can matter within the inner skin is on the outer view, and the minima the
+criteria take over that view (the least gap, the least firm nearness) are the full pass's or larger,
+which only lists more. A tier rebuilt every P periods has `skin` = (v_max + s_max) dt (P + 1) (the interval and
+one period more: its last pose, which the outcome judges on the last tier's view), which covers the
+interval for any configuration whose speed stays within v_max. A list that overflows (more than its K
+listed), or a run that moves farther than a tier's skin within its interval (the free attraction has no
+speed bound), is detected and reported (`stale`), never used silently: the survey recomputes those worlds
+with the full pass.
 
 Only the paper's planner without noise reads nothing but these obstacles (`supported`): the orbital-plus
 mechanisms read whole obstacle groups and a per-world N × N geometry, the potential field sums over every
@@ -201,26 +211,37 @@ def capacity(count: int, slots: int) -> int:
     return min(slots, int(math.ceil((HEADROOM * count + 8.0) / 8.0)) * 8)
 
 
-def auto_capacities(family, params: Sequence[Params], periods: int) -> dict | None:
-    """The capacities (`survey.run`'s `lists`) of a `worlds.Family`'s orbital and reactive configurations:
-    `capacity` of the `occupancy` of PROBE_WORLDS worlds of the family (seed 0; the largest over the
-    configurations' `params`), each kept only where it is at most half the family's slots (above, the
-    rebuilds and a program of its own cost more than the slots saved); None if neither is. A run that
-    lists more than its capacity somewhere is not wrong, only slower: `survey` recomputes it."""
+TIERED = (128, 16)  # the rebuild intervals of `auto_capacities`'s two tiers [periods] (docs/benchmarks.md)
+
+
+def auto_capacities(family, params: Sequence[Params], single: int) -> dict | None:
+    """The candidate lists (`survey.run`'s `lists`, `Tiers`) of a `worlds.Family`'s orbital and reactive
+    configurations. Two tiers rebuilt every TIERED periods where the outer one holds at most half the
+    family's slots, else one tier rebuilt every `single` periods (the survey's refill interval) where it
+    holds at most half, else none (above, the rebuilds and a program of its own cost more than the slots
+    saved); None if no activation gets lists. Each capacity is `capacity` of the `occupancy` of
+    PROBE_WORLDS worlds of the family (seed 0) with that tier's skin (its interval and one period more:
+    the last pose), the largest over the configurations' `params`. A run that lists more than its
+    capacity somewhere is not wrong, only slower: `survey` recomputes it."""
     from .worlds import generate
 
     sample = generate(0, jnp.arange(PROBE_WORLDS), family, params=params[0])
-    capacities = {orbital: capacity(max(occupancy(sample, p.replace(orbital=orbital), periods) for p in params),
-                                    family.slots)
-                  for orbital in (True, False)}
-    return {orbital: k for orbital, k in capacities.items() if 2 * k <= family.slots} or None
+
+    def tiers(orbital: bool, periods) -> Tiers | None:
+        capacities = tuple(capacity(max(occupancy(sample, p.replace(orbital=orbital), q + 1) for p in params),
+                                    family.slots) for q in periods)
+        return Tiers(capacities, periods) if 2 * capacities[0] <= family.slots else None
+
+    chosen = {orbital: tiers(orbital, TIERED) or tiers(orbital, (single,)) for orbital in (True, False)}
+    return {orbital: t for orbital, t in chosen.items() if t is not None} or None
 
 
-def rebuild(states, rows: World, params: Params, previous, capacity: int, reach):
-    """Every slot's list and view at once, from `rows`: each slot's world with its slot axis first
-    (obstacles (slots, N, 3)), so that a world's N obstacles lie together and the listing pass, the count
-    and the search run along them; `states`, `params`, `previous` and `reach` are the survey's, slot axis
-    last. Returns the views (slot axis last, `view`), the listed slots (K, slots) and how many each world
+def rebuild(states, rows: World, params: Params, previous, capacity: int, reach, slots_last: bool = True):
+    """Every slot's list and view at once, from `rows`: each slot's world (or the view of its list one tier
+    out) with its slot axis first (obstacles (slots, N, 3)), so that a world's N obstacles lie together and
+    the listing pass, the count and the search run along them; `states`, `params`, `previous` and `reach`
+    are the survey's, slot axis last. Returns the views (slot axis last, `view`, what the step reads; or
+    first, what a tier further in is rebuilt from), the listed slots (K, slots) and how many each world
     lists."""
     def one(pose, t, least, world, params, previous, reach):
         ids, present, total = compact(listed(pose[:2], t, world, params, previous, reach, least), capacity)
@@ -228,5 +249,30 @@ def rebuild(states, rows: World, params: Params, previous, capacity: int, reach)
 
     seen, ids, total = jax.vmap(one, in_axes=(1, 0, 0, 0, 0, 0, 0))(states.pose, states.t, states.metrics.min_clearance,
                                                                    rows, params, previous, reach)
-    return jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), seen), ids.T, total
+    if slots_last:
+        seen = jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), seen)
+    return seen, ids.T, total
 
+
+@dataclasses.dataclass(frozen=True)
+class Tiers:
+    """The candidate lists of a survey program (static): tier i holds at most `capacities[i]` obstacles and
+    is rebuilt every `periods[i]` periods from the view of tier i − 1 (tier 0 from the world's N slots).
+    Tier 0's interval is the survey's refill interval and each interval is a multiple of the next; the step
+    reads the last tier. A tier further in is cheaper to rebuild (it lists from K, not N) and its shorter
+    skin lists fewer obstacles, so the step reads fewer."""
+
+    capacities: tuple[int, ...]
+    periods: tuple[int, ...]
+
+    def __post_init__(self):
+        if not self.capacities or len(self.capacities) != len(self.periods):
+            raise ValueError(f"one rebuild interval per tier, got {self.capacities} and {self.periods}")
+        if any(k < 1 for k in self.capacities) or any(p < 1 for p in self.periods):
+            raise ValueError(f"capacities and intervals must be at least 1, got {self.capacities}, {self.periods}")
+        if any(a % b for a, b in zip(self.periods, self.periods[1:])):
+            raise ValueError(f"each rebuild interval must be a multiple of the next, got {self.periods}")
+
+    def __str__(self) -> str:
+        """'K/P' of each tier, outermost first: '320/128 + 32/16'."""
+        return " + ".join(f"{k}/{p}" for k, p in zip(self.capacities, self.periods))

@@ -178,9 +178,6 @@ def _slots_last(tree):
 # Periods between two refills. A refill costs about two and a half periods per slot; a paper-survey job
 # runs about 1250 periods, so a finished job's wait (16 periods on average) costs less (docs/benchmarks.md).
 REFILL_EVERY = 32
-# The periods a candidate list's skin covers (`neighbours.skin`): a block's, and one more, for its last pose
-# (which the outcome judges on the list's view) to lie strictly within the skin of a run at v_max.
-LIST_PERIODS = REFILL_EVERY + 1
 
 
 def slot_widths(slots: int, min_slots: int | None = None) -> tuple[int, ...]:
@@ -193,9 +190,9 @@ def slot_widths(slots: int, min_slots: int | None = None) -> tuple[int, ...]:
     return tuple(widths)
 
 
-@partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots", "planner", "noise", "capacity"))
+@partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots", "planner", "noise", "lists"))
 def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slots: int,
-                   min_slots: int | None = None, planner=None, noise=None, capacity: int | None = None):
+                   min_slots: int | None = None, planner=None, noise=None, lists: neighbours.Tiers | None = None):
     """Outcomes (configs, worlds) of one chunk whose first `num_valid` worlds are real (the rest is
     padding and is not run), the number of periods run at each of the `slot_widths`, and (configs,
     worlds) whether a job's candidate list failed it (overflowed, or went stale: `neighbours`).
@@ -208,23 +205,24 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     not depend on its slot or on when it starts: each starts from `init_state` and `step` freezes it
     once finished. `planner`: the planner every config of the chunk runs (static, `simulate.planner_for`;
     None: the orbital planner with its orbital-plus mechanisms); `noise`: the perturbations compiled in
-    (static, `noise.Noise`; None: all of them); `run` passes the configs' own. `capacity` (static): the
-    step reads candidate lists of that many obstacles, rebuilt every REFILL_EVERY periods (`neighbours`;
-    only where `neighbours.supported`), instead of every slot; None: every slot, every period.
+    (static, `noise.Noise`; None: all of them); `run` passes the configs' own. `lists` (static,
+    `neighbours.Tiers`): the step reads candidate lists (only where `neighbours.supported`), and the slots
+    refill every `lists.periods[0]` periods; None: every slot, every period, a refill every REFILL_EVERY.
     """
     TRACE_COUNT["chunk"] += 1
     noise = noise_for(params, noise)
-    if capacity is not None and not neighbours.supported(planner, noise):
+    if lists is not None and not neighbours.supported(planner, noise):
         raise ValueError("candidate lists serve the paper's planner without noise only (neighbours.supported)")
     num_configs, num_worlds = params.dt.shape[0], worlds.start.shape[0]
     jobs = num_configs * num_worlds
     live_jobs = num_configs * num_valid
+    every = REFILL_EVERY if lists is None else lists.periods[0]
 
     # A slot's world is a column of the chunk's worlds laid out slots-last. With candidate lists a slot
     # carries its world without the obstacles (`_header`): the rebuilds read them from the chunk
     # (`rows_of`), and the step and the outcome read the list's view (`block`'s `seen`), never this header,
     # which would run obstacle-free.
-    columns = _slots_last(worlds if capacity is None else _header(worlds))
+    columns = _slots_last(worlds if lists is None else _header(worlds))
 
     def inputs(job):  # world-major job order: the configs of one world are neighbours
         job = jnp.maximum(job, 0)
@@ -233,38 +231,61 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     def rows_of(job):  # each slot's world, slot axis first: a list's rebuild reads its N obstacles so
         return _gather(worlds, jnp.maximum(job, 0) // num_configs)
 
-    def block(states, world, p, failed, job):
-        """REFILL_EVERY periods of every slot (a job stops at num_steps inside a block), on the slots'
-        candidate lists when there are some (rebuilt here from the chunk's worlds; `failed` gathers their
-        failures). Returns the states, the failures and the world their final poses are judged on: with
-        lists, the list's view, which holds the nearest obstacles of every pose within the skin."""
-        seen = world
-        if capacity is not None:
-            reach = neighbours.skin(p, world, LIST_PERIODS)
-            origin, t0 = states.pose[:2], states.t
-            # `previous`: the orbital planner's avoided obstacle (the only planner `supported`)
-            seen, ids, total = neighbours.rebuild(states, rows_of(job), p, states.memory.obstacle, capacity, reach)
-            states = dataclasses.replace(states, memory=planner.reindex(states.memory,
-                                                                        lambda k: neighbours.to_view(k, ids)))
-            failed = failed | (total > capacity)
-
+    def run_periods(count, states, seen, world, p, failed, skins):
+        """`count` periods of every slot on `seen` (a job stops at num_steps inside them); with lists,
+        each tier's skin (its build's position, time and reach; `world` the slots' own, for the obstacles'
+        speed) is checked at every pose a period moves to (the next one perceives from it, or the outcome
+        judges it)."""
         def period(_, carry):
             s, failed = carry
             stepped = step(s, seen, p, planner, noise)
             new = jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s)
-            if capacity is not None:  # every pose a period moves to (the next one perceives from it, or the
-                moved = ~finished(s, p) & (s.t < num_steps)  # outcome judges it) is within the skin
+            moved = ~finished(s, p) & (s.t < num_steps)
+            for origin, t0, reach in skins:
                 failed = failed | (moved & neighbours.stale(new.pose[:2], new.t, origin, t0, world, p, reach))
             return new, failed
 
-        states, failed = jax.lax.fori_loop(0, REFILL_EVERY, period, (states, failed))
-        if capacity is not None:
-            states = dataclasses.replace(states, memory=planner.reindex(states.memory,
-                                                                        lambda k: neighbours.from_view(k, ids)))
-        return states, failed, seen
+        return jax.lax.fori_loop(0, count, period, (states, failed))
+
+    def tier(i, states, world, rows, p, failed, skins):
+        """lists.periods[i] periods of every slot on tier i's lists, rebuilt first from `rows` (tier
+        i − 1's views, slot axis first; the chunk's worlds for tier 0), whose indices the planner's memory
+        holds. Returns the states, the failures and the view the last pose is judged on: the last tier's,
+        which holds the nearest obstacles of every pose within its skin."""
+        reach = neighbours.skin(p, world, lists.periods[i] + 1)
+        skins = skins + ((states.pose[:2], states.t, reach),)
+        last = i + 1 == len(lists.periods)
+        # `previous`: the orbital planner's avoided obstacle (the only planner `supported`)
+        seen, ids, total = neighbours.rebuild(states, rows, p, states.memory.obstacle, lists.capacities[i], reach,
+                                              slots_last=last)
+        failed = failed | (total > lists.capacities[i])
+        states = dataclasses.replace(states, memory=planner.reindex(states.memory, lambda k: neighbours.to_view(k, ids)))
+        if last:
+            (states, failed), judged = run_periods(lists.periods[i], states, seen, world, p, failed, skins), seen
+        else:
+            def inner(_, carry):
+                states, failed, _ = carry
+                return tier(i + 1, states, world, seen, p, failed, skins)
+
+            blank = jax.eval_shape(lambda: tier(i + 1, states, world, seen, p, failed, skins))[2]
+            states, failed, judged = jax.lax.fori_loop(
+                0, lists.periods[i] // lists.periods[i + 1], inner,
+                (states, failed, jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), blank)))
+        states = dataclasses.replace(states, memory=planner.reindex(states.memory,
+                                                                    lambda k: neighbours.from_view(k, ids)))
+        return states, failed, judged
+
+    def block(states, world, p, failed, job):
+        """A refill interval of every slot: on the world itself, or on the slots' candidate lists, rebuilt
+        from the chunk's worlds (`failed` gathers their failures). Returns the states, the failures and the
+        world the final poses are judged on."""
+        if lists is None:
+            states, failed = run_periods(every, states, world, world, p, failed, ())
+            return states, failed, world
+        return tier(0, states, world, rows_of(job), p, failed, ())
 
     def body(carry):  # the slots' worlds and params are carried: gathered once per refill
-        (states, job, world, p, failed), next_job, (results, list_failed), periods = carry
+        (states, job, world, p, failed), next_job, (results, list_failed), count = carry
         states, failed, judged = block(states, world, p, failed, job)
         handing_in = (job >= 0) & (finished(states, p) | (states.t >= num_steps))
         slot_of = jnp.where(handing_in, job, jobs)  # out of range: dropped
@@ -278,7 +299,7 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
         states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), init_state(world, p, planner), states)
         failed = failed & ~refill
         next_job = next_job + jnp.sum(handing_in, dtype=jnp.int32)
-        return (states, job, world, p, failed), next_job, (results, list_failed), periods + REFILL_EVERY
+        return (states, job, world, p, failed), next_job, (results, list_failed), count + every
 
     widths = slot_widths(slots, min_slots)
     job = jnp.where(jnp.arange(slots) < live_jobs, jnp.arange(slots), -1)
@@ -324,7 +345,7 @@ def _pad(batch: World, size: int) -> World:
 
 
 @functools.lru_cache(maxsize=None)
-def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, planner, noise, capacity=None):
+def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, planner, noise, lists=None):
     """`evaluate_chunk` on `devices` devices at once: the chunk's worlds are split into one queue per
     device along a 1-D mesh (`shard_map`), each device running its own loop with no communication."""
     mesh = jax.make_mesh((devices,), ("worlds",), axis_types=(jax.sharding.AxisType.Auto,),
@@ -332,7 +353,7 @@ def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, pla
 
     def per_device(worlds, params, num_valid):
         out, periods, failed = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots, min_slots,
-                                              planner, noise, capacity)
+                                              planner, noise, lists)
         return jax.tree.map(lambda a: a[None], out), periods[None], failed[None]
 
     spec = P("worlds")
@@ -374,24 +395,37 @@ class _Program:
         return jax.device_get(self.compiled[which](split, self.params, num_valid))
 
 
+def _tiers(entry, slot_count: int) -> neighbours.Tiers | None:
+    """`run`'s `lists` entry of an activation as `neighbours.Tiers` (a capacity K: one tier, rebuilt every
+    REFILL_EVERY periods), without its outer tiers of at least `slot_count` obstacles (those list
+    nothing out); None when no tier is left."""
+    if entry is None:
+        return None
+    tiers = entry if isinstance(entry, neighbours.Tiers) else neighbours.Tiers((int(entry),), (REFILL_EVERY,))
+    keep = [i for i, k in enumerate(tiers.capacities) if k < slot_count]
+    if not keep:
+        return None
+    return neighbours.Tiers(tiers.capacities[keep[0]:], tiers.periods[keep[0]:])
+
+
 def _programs(configs, slot_count, lists, devices, num_steps, slots, min_slots, part, real, dtype) -> list:
     """The survey's programs (`_Program`): one per planner (see `run`), split by activation where
-    candidate lists of a capacity below `slot_count` serve it."""
+    candidate lists of fewer than `slot_count` obstacles serve it."""
     programs = []
     for planner, group in planner_groups(configs).items():
         noise = noise_for(stack_params([configs[c] for c in group], dtype))
         listable = lists is not None and neighbours.supported(planner, noise)
-        split = {}  # capacity -> members: with lists, one program per activation
+        split = {}  # tiers -> members: with lists, one program per activation
         for c in group:
-            capacity = lists.get(bool(configs[c].params.orbital)) if listable else None
-            split.setdefault(capacity if capacity is not None and capacity < slot_count else None, []).append(c)
-        for capacity, members in split.items():
+            tiers = _tiers(lists.get(bool(configs[c].params.orbital)), slot_count) if listable else None
+            split.setdefault(tiers, []).append(c)
+        for tiers, members in split.items():
             width = min(slots, part * len(members), 1 << max(real * len(members) - 1, 0).bit_length())
             params = jax.tree.map(jnp.asarray, stack_params([configs[c] for c in members], dtype))
             full = _sharded_chunk(devices, num_steps, width, min_slots, planner, noise)
             programs.append(_Program(members, params, np.array(slot_widths(width, min_slots)), full,
-                                     _sharded_chunk(devices, num_steps, width, min_slots, planner, noise, capacity)
-                                     if capacity is not None else None))
+                                     _sharded_chunk(devices, num_steps, width, min_slots, planner, noise, tiers)
+                                     if tiers is not None else None))
     return programs
 
 
@@ -407,7 +441,7 @@ def run(
     min_slots: int | None = 128,
     devices: int = 1,
     stats: dict | None = None,
-    lists: Mapping[bool, int] | None = None,
+    lists: Mapping[bool, int | neighbours.Tiers] | None = None,
 ) -> dict[str, np.ndarray]:
     """Evaluate `num_worlds` worlds (built chunk by chunk by `world_chunk(indices)`) under every config.
 
@@ -422,9 +456,10 @@ def run(
     its own dt; a smaller cap stops the runs there). Returns the Outcome fields as numpy arrays
     (len(configs), num_worlds); `stats`, if given, receives the computed slot-steps, the live
     world-steps and the seconds spent compiling (or loading from JAX's persistent cache) the programs.
-    `lists` maps an activation (`Params.orbital`: True orbital, False reactive) to the capacity K of the
-    candidate lists its configurations run with (`neighbours`; where `neighbours.supported` and K is below
-    the slot count; their configurations then run in a program of their own per activation). The worlds
+    `lists` maps an activation (`Params.orbital`: True orbital, False reactive) to the candidate lists its
+    configurations run with (`neighbours`, where `neighbours.supported`): a capacity K (one tier rebuilt
+    every REFILL_EVERY periods) or `neighbours.Tiers`, the tiers of K below the slot count (`_tiers`); their
+    configurations then run in a program of their own per activation. The worlds
     where a list failed a job (overflow, or a run faster than its skin) are recomputed with the full pass,
     and the column `list_overflow` (present whenever lists ran) says which jobs that was.
     """

@@ -87,6 +87,8 @@ def test_the_obstacle_table_times_both_settings_at_each_count():
     assert [(r["obstacles"], r["lists"]) for r in rows] == [(100, "off"), (100, "auto")]
     off, auto = rows
     assert off["size_m"] == auto["size_m"] == 32.0 and off["live_steps"] == auto["live_steps"] > 0
-    assert off["capacity_reactive"] is None and off["capacity_orbital"] is None
-    assert all(auto[k] % 8 == 0 and 0 < auto[k] <= 50 for k in ("capacity_orbital", "capacity_reactive"))
+    assert off["lists_reactive"] is None and off["lists_orbital"] is None
+    for name in ("lists_orbital", "lists_reactive"):  # 'K/P' tiers, K a multiple of 8, the outermost ≤ 50
+        tiers = [tuple(map(int, tier.split("/"))) for tier in auto[name].split(" + ")]
+        assert all(k % 8 == 0 and p > 0 for k, p in tiers) and 0 < tiers[0][0] <= 50
     assert off["cost_vs_first"] == 1.0 and auto["cost_vs_first"] > 0 and auto["list_overflow"] >= 0

@@ -44,14 +44,17 @@ def _outcomes_equal(a: dict, b: dict) -> list[str]:
 
 @pytest.fixture(scope="module")
 def compared():
-    """Full pass and lists on the same worlds, float64, 60 s of each run (600 periods)."""
+    """Full pass and lists on the same worlds, float64, 60 s of each run (600 periods): the orbital runs on
+    two tiers of lists, the reactive ones on one."""
     with jax.enable_x64(True):
         params = Params().replace(t_max=60.0)
         configs = survey.make_configs(params, MODES)
         batch = _family_worlds(params)
         kw = dict(chunk=len(batch.start), dtype=np.float64, progress=False, slots=128, min_slots=64)
         full = survey.run(survey.slicer(batch), len(batch.start), configs, **kw)
-        listed = survey.run(survey.slicer(batch), len(batch.start), configs, lists={True: 32, False: 24}, **kw)
+        # orbital on two tiers (40 obstacles every 32 periods, 24 of those every 16), reactive on one
+        tiers = {True: neighbours.Tiers((40, 24), (32, 16)), False: 24}
+        listed = survey.run(survey.slicer(batch), len(batch.start), configs, lists=tiers, **kw)
         return full, listed
 
 
@@ -68,10 +71,12 @@ def test_the_compared_runs_avoid_obstacles(compared):
     assert all(avoided.mean() > 0.9 for avoided in per_family)  # nearly every run of each family avoided
 
 
-def test_an_overflowing_list_and_an_outrun_skin_are_caught_and_recomputed():
-    """A wall of 30 obstacles across the way does not fit a 6-obstacle list (overflow); the free
-    attraction runs at K·d ≈ 1.7 m/s, beyond v_max, farther than its skin in a block (stale). Both are
-    flagged in list_overflow and give the full pass's outcomes."""
+@pytest.mark.parametrize("lists", [6, neighbours.Tiers((6, 6), (32, 16)), neighbours.Tiers((29, 6), (32, 16))],
+                         ids=["one tier", "two tiers", "the inner tier"])
+def test_an_overflowing_list_and_an_outrun_skin_are_caught_and_recomputed(lists):
+    """A wall of 30 obstacles across the way does not fit a 6-obstacle list (overflow, on one tier, on
+    both, or on the inner of two); the free attraction runs at K·d ≈ 1.7 m/s, beyond v_max, farther than
+    its skin in a block (stale). Both are flagged in list_overflow and give the full pass's outcomes."""
     with jax.enable_x64(True):
         wall = [[18.0 + 0.9 * np.cos(a), 18.0 + 0.9 * np.sin(a), 0.4] for a in np.linspace(0, np.pi, 30)]
         far = [[40.0 + 2.0 * i, 5.0, 0.5] for i in range(30)]
@@ -81,7 +86,7 @@ def test_an_overflowing_list_and_an_outrun_skin_are_caught_and_recomputed():
         configs = survey.make_configs(params, ["orbital", "reactive", "orbital-free-attraction"])
         kw = dict(chunk=2, dtype=np.float64, progress=False, slots=8, min_slots=None)
         full = survey.run(survey.slicer(scenes), 2, configs, **kw)
-        listed = survey.run(survey.slicer(scenes), 2, configs, lists={True: 6, False: 6}, **kw)
+        listed = survey.run(survey.slicer(scenes), 2, configs, lists={True: lists, False: lists}, **kw)
     assert _outcomes_equal(full, listed) == []
     np.testing.assert_array_equal(listed["list_overflow"], [[1, 0], [1, 0], [1, 1]])
 
@@ -126,7 +131,7 @@ def test_every_obstacle_rule1_may_pick_within_the_skin_is_listed(orbital, least)
         rng = np.random.default_rng(11)
         start, target = np.asarray(batch.start), np.asarray(batch.target)
         origin = start + rng.random((16, 64, 1)) * (target - start)
-        reach = float(neighbours.skin(params, batch, survey.LIST_PERIODS))
+        reach = float(neighbours.skin(params, batch, survey.REFILL_EVERY + 1))
         angle = rng.uniform(0.0, 2.0 * np.pi, (64, 16, 64))
         moved = reach * rng.uniform(0.95, 1.0, angle.shape)[..., None] * np.stack([np.cos(angle), np.sin(angle)], -1)
 
@@ -177,10 +182,11 @@ def test_lists_are_refused_where_they_would_change_the_results():
     assert not neighbours.supported(orbital.Orbital(), Noise(perception=True))
 
 
-@pytest.mark.parametrize("num_steps", [0, 32, 45])
+@pytest.mark.parametrize("num_steps", [0, 16, 32, 45])
 def test_lists_hold_at_every_horizon_with_and_without_stopping_on_collision(num_steps):
-    """Horizons inside, at and across a block's end (the last pose is judged on the list's view), a world
-    that starts in its target, and runs that stop at their first collision: the full pass's outcomes."""
+    """Horizons inside, at and across a block's end, on one tier and on two (the inner rebuilt every 16
+    periods; the last pose is judged on the last tier's view), a world that starts in its target, and runs
+    that stop at their first collision: the full pass's outcomes."""
     with jax.enable_x64(True):
         far = [[40.0 + 2.0 * i, 5.0, 0.5] for i in range(26)]
         scenes = stack_worlds([make_world(s, t, near + far, num_slots=30) for s, t, near in (
@@ -191,5 +197,6 @@ def test_lists_hold_at_every_horizon_with_and_without_stopping_on_collision(num_
             configs = survey.make_configs(Params().replace(t_max=30.0, stop_on_collision=stop), MODES)
             kw = dict(chunk=3, dtype=np.float64, progress=False, slots=4, min_slots=None, num_steps=num_steps)
             full = survey.run(survey.slicer(scenes), 3, configs, **kw)
-            listed = survey.run(survey.slicer(scenes), 3, configs, lists={True: 2, False: 2}, **kw)
-            assert _outcomes_equal(full, listed) == [] and not listed["list_overflow"].any()
+            for lists in (2, neighbours.Tiers((4, 2), (32, 16))):
+                listed = survey.run(survey.slicer(scenes), 3, configs, lists={True: lists, False: lists}, **kw)
+                assert _outcomes_equal(full, listed) == [] and not listed["list_overflow"].any()
