@@ -96,9 +96,9 @@ def build_parser() -> argparse.ArgumentParser:
                         "shortest_path, SPL and success on passable worlds)")
     p.add_argument("--lists", default="auto", metavar="auto|off|K",
                    help="candidate lists: each step reads only the obstacles that can matter until the next "
-                        "rebuild, with the same results (docs/reference.md); auto (default): a capacity from "
-                        "the family, used where it is below the obstacle slots; off: every slot every period; "
-                        "K: that capacity")
+                        "rebuild, with the same results (docs/reference.md); auto (default): tiers and "
+                        "capacities measured on the family, used where they hold at most half its obstacle "
+                        "slots; off: every slot every period; K: one list of K, rebuilt every 32 periods")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--coordinator", metavar="HOST:PORT", help="multi-process run: address of process 0")
     p.add_argument("--num-processes", type=int, default=1, help="multi-process run: number of processes")
