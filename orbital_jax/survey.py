@@ -240,9 +240,10 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
             s, failed = carry
             stepped = step(s, seen, p, planner, noise)
             new = jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s)
-            moved = ~finished(s, p) & (s.t < num_steps)
-            for origin, t0, reach in skins:
-                failed = failed | (moved & neighbours.stale(new.pose[:2], new.t, origin, t0, world, p, reach))
+            if skins:
+                moved = ~finished(s, p) & (s.t < num_steps)
+                for origin, t0, reach in skins:
+                    failed = failed | (moved & neighbours.stale(new.pose[:2], new.t, origin, t0, world, p, reach))
             return new, failed
 
         return jax.lax.fori_loop(0, count, period, (states, failed))
