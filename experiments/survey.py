@@ -404,7 +404,7 @@ def main(argv=None) -> int:
         if args.pin_core is None and args.process_id == 0:
             from orbital_jax.campaign import end_warnings
 
-            for line in end_warnings(plan):
+            for line in end_warnings(plan, oracle=args.oracle):
                 print(f"orbital-survey: warning: {line}", file=sys.stderr)
         # every input is checked here once: the local processes will not fail on it
         local = (len(cores), lambda: parallel.run_local_processes("experiments.survey", argv, cores)) if cores else None

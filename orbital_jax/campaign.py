@@ -139,15 +139,29 @@ def world_of(batch: World, i: int) -> World:
     return jax.tree.map(lambda a: np.asarray(a)[i], batch)
 
 
-def end_warnings(plan: Plan) -> list[str]:
+ORACLE_NOTICE = 100  # obstacles above which `end_warnings` says what the oracle costs
+
+
+def end_warnings(plan: Plan, oracle: bool = False) -> list[str]:
     """One line per world of a world file whose start or target lies inside a circle of influence (the
-    families never draw such worlds): the orbital controller may then circle for ever; and one per
+    families never draw such worlds): the orbital controller may then circle for ever; one per
     configuration of a family whose t_max is shorter than the straight line from start to target takes at
-    v_max (a large `size`): every run would time out."""
+    v_max (a large `size`): every run would time out; and, with the shortest-path `oracle`, one where a
+    world has more than ORACLE_NOTICE obstacles: its cost grows as their cube."""
     from .worldfile import ends_in_influence
 
+    lines = []
+    if oracle:
+        if plan.worlds_file:
+            slots = max(int(np.asarray(plan.world_chunk(np.arange(plan.num_worlds), g).valid).sum(-1).max(initial=0))
+                        for g in range(len(plan.groups)))
+        else:
+            slots = max(family.slots for family in plan.families)
+        if slots > ORACLE_NOTICE:
+            lines.append(f"{slots} obstacles: the shortest-path oracle (passable, shortest_path, SPL) grows as the "
+                         "cube of the obstacle count, seconds to minutes per world at this size; --no-oracle "
+                         "skips it (docs/reference.md)")
     if not plan.worlds_file:
-        lines = []
         for group, family in zip(plan.groups, plan.families):
             distance = math.dist(family.start, family.target)
             for c in group:
@@ -157,7 +171,6 @@ def end_warnings(plan: Plan) -> list[str]:
                                  f"{float(params.v_max):g} m/s covers less than the {distance:.0f} m from start to "
                                  f"target (family size {family.size:g} m): every run times out; set --param t_max")
         return lines
-    lines = []
     for g in range(len(plan.groups)):
         batch = plan.world_chunk(np.arange(plan.num_worlds), g)
         for i, world_id in enumerate(plan.world_ids):

@@ -193,16 +193,25 @@ def _candidate_segments(start, target, centres, radii) -> _Segments:
                      np.concatenate(angle_p), np.concatenate(circle_q).astype(np.int64), np.concatenate(angle_q))
 
 
+PAIRS_PER_PASS = 1 << 21  # segment × disc pairs `_segments_blocked` tests at once: bounded memory
+
+
 def _segments_blocked(p, q, centres, radii, tol):
-    """(S,) True where segment p–q comes closer than r − tol to some disc's centre (all S × K pairs at
-    once: the closest point of each segment to each centre)."""
-    along_x, along_y = (q - p)[:, 0:1], (q - p)[:, 1:2]  # (S, 1)
-    to_x, to_y = centres[None, :, 0] - p[:, 0:1], centres[None, :, 1] - p[:, 1:2]  # (S, K)
-    length2 = np.maximum(along_x ** 2 + along_y ** 2, 1e-300)
-    t = np.clip((to_x * along_x + to_y * along_y) / length2, 0.0, 1.0)
-    miss_x, miss_y = to_x - t * along_x, to_y - t * along_y
-    reach = np.maximum(radii - tol, 0.0)
-    return np.any(miss_x ** 2 + miss_y ** 2 < reach ** 2, axis=1)
+    """(S,) True where segment p–q comes closer than r − tol to some disc's centre (the closest point of
+    each segment to each centre), PAIRS_PER_PASS segment × disc pairs at a time: a world of N discs has
+    about 2 N² candidate segments, so all S × N pairs at once would take 2 N³ numbers (gigabytes at 400)."""
+    reach2 = np.maximum(radii - tol, 0.0) ** 2
+    step = max(1, PAIRS_PER_PASS // max(len(radii), 1))
+    blocked = np.zeros(len(p), bool)
+    for first in range(0, len(p), step):
+        a, b = p[first:first + step], q[first:first + step]
+        along_x, along_y = (b - a)[:, 0:1], (b - a)[:, 1:2]  # (S, 1)
+        to_x, to_y = centres[None, :, 0] - a[:, 0:1], centres[None, :, 1] - a[:, 1:2]  # (S, K)
+        length2 = np.maximum(along_x ** 2 + along_y ** 2, 1e-300)
+        t = np.clip((to_x * along_x + to_y * along_y) / length2, 0.0, 1.0)
+        miss_x, miss_y = to_x - t * along_x, to_y - t * along_y
+        blocked[first:first + step] = np.any(miss_x ** 2 + miss_y ** 2 < reach2, axis=1)
+    return blocked
 
 
 def _covered_arcs(centres, radii):

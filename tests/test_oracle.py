@@ -280,3 +280,17 @@ def test_padding_with_garbage_and_per_world_radius():
     np.testing.assert_array_equal(padded_length, length)
     # A larger robot never has a shorter path.
     assert np.all(shortest_paths(batch, radii + 0.2)[1] >= length - 1e-9)
+
+
+def test_the_disc_tests_in_passes_give_the_lengths_of_one_pass(monkeypatch):
+    """`_segments_blocked` tests segment × disc pairs PAIRS_PER_PASS at a time (bounded memory): passes of
+    a few segments each give every length bit for bit."""
+    from orbital_jax import oracle
+
+    batch = worlds.generate(4, np.arange(12), "dense")
+    passable, length = shortest_paths(batch, 0.8)
+    monkeypatch.setattr(oracle, "PAIRS_PER_PASS", 7 * batch.obstacles.shape[1])  # 7 segments a pass
+    passable_in_passes, length_in_passes = shortest_paths(batch, 0.8)
+    np.testing.assert_array_equal(passable, passable_in_passes)
+    np.testing.assert_array_equal(length, length_in_passes)
+    assert passable.mean() > 0.5

@@ -119,3 +119,18 @@ def test_a_horizon_too_short_for_the_square_is_warned_about():
     lines = warnings(101.0, 200.0)
     assert len(lines) == 2 and lines[0].startswith("orbital: t_max = 200 s") and "140 m" in lines[0]
     assert warnings(101.0, 400.0) == [] and warnings(16.0, 200.0) == []
+
+
+def test_the_oracle_cost_is_warned_about_in_large_worlds_only():
+    from orbital_jax.campaign import ORACLE_NOTICE, end_warnings, make_plan
+
+    def warnings(obstacles, oracle):
+        family = worlds.make_family("paper", obstacles=obstacles, size=16.0 * (obstacles / 25) ** 0.5)
+        plan = make_plan(PARAMS.replace(t_max=1e4), ["orbital"], {}, [({}, None, family)], 0, num_worlds=1)
+        return end_warnings(plan, oracle)
+
+    big = ORACLE_NOTICE + 1
+    assert warnings(big, True) == [f"{big} obstacles: the shortest-path oracle (passable, shortest_path, SPL) grows "
+                                   "as the cube of the obstacle count, seconds to minutes per world at this size; "
+                                   "--no-oracle skips it (docs/reference.md)"]
+    assert warnings(big, False) == [] and warnings(ORACLE_NOTICE, True) == []
