@@ -136,11 +136,11 @@ def _random_obstacles(key, n, params, f: Family):
     ok = _clear_of_ends(centres, radii, params, f)
     if f.max_overlap != math.inf:
         r_infl = params.robot_radius + radii + params.margin
-        overlap = r_infl[:, None] + r_infl[None] - jnp.linalg.norm(centres[:, None] - centres[None], axis=-1)
-        too_deep = overlap > f.max_overlap
 
         def keep(i, kept):
-            clash = jnp.any(kept & too_deep[i] & (jnp.arange(m) < i))
+            # candidate i's overlaps, one row at a time: the m × m matrix is gigabytes for a thousand slots
+            overlap = r_infl[i] + r_infl - jnp.linalg.norm(centres[i][None] - centres, axis=-1)
+            clash = jnp.any(kept & (overlap > f.max_overlap) & (jnp.arange(m) < i))
             return kept.at[i].set(ok[i] & ~clash & (jnp.sum(kept) < n))
 
         ok = jax.lax.fori_loop(0, m, keep, jnp.zeros(m, bool))
