@@ -212,6 +212,9 @@ def capacity(count: int, slots: int) -> int:
 
 
 TIERED = (128, 16)  # the rebuild intervals of `auto_capacities`'s two tiers [periods] (docs/benchmarks.md)
+# Fewer slots get no lists from `auto_capacities` (and no probe, which costs compiles): a pass over them
+# costs little, and none of the four families at the paper's density lists below half of 56 slots.
+MIN_SLOTS = 64
 
 
 def auto_capacities(family, params: Sequence[Params], single: int) -> dict | None:
@@ -222,9 +225,11 @@ def auto_capacities(family, params: Sequence[Params], single: int) -> dict | Non
     saved); None if no activation gets lists. Each capacity is `capacity` of the `occupancy` of
     PROBE_WORLDS worlds of the family (seed 0) with that tier's skin (its interval and one period more:
     the last pose), the largest over the configurations' `params`. A run that lists more than its
-    capacity somewhere is not wrong, only slower: `survey` recomputes it."""
+    capacity somewhere is not wrong, only slower: `survey` recomputes it. None below MIN_SLOTS slots."""
     from .worlds import generate
 
+    if family.slots < MIN_SLOTS:
+        return None
     sample = generate(0, jnp.arange(PROBE_WORLDS), family, params=params[0])
 
     def tiers(orbital: bool, periods) -> Tiers | None:
