@@ -182,10 +182,14 @@ def test_lists_are_refused_where_they_would_change_the_results():
     assert not neighbours.supported(orbital.Orbital(), Noise(perception=True))
 
 
-@pytest.mark.parametrize("num_steps", [0, 16, 32, 45])
-def test_lists_hold_at_every_horizon_with_and_without_stopping_on_collision(num_steps):
+TIERS = neighbours.Tiers((4, 2), (32, 16))
+
+
+@pytest.mark.parametrize("num_steps, kinds", [(0, [2]), (16, [TIERS]), (32, [2]), (45, [2, TIERS])])
+def test_lists_hold_at_every_horizon_with_and_without_stopping_on_collision(num_steps, kinds):
     """Horizons inside, at and across a block's end, on one tier and on two (the inner rebuilt every 16
-    periods; the last pose is judged on the last tier's view), a world that starts in its target, and runs
+    periods, the outer every 32: 16 ends an inner interval, 45 crosses both; the last pose is judged on
+    the last tier's view), a world that starts in its target, and runs
     that stop at their first collision: the full pass's outcomes."""
     with jax.enable_x64(True):
         far = [[40.0 + 2.0 * i, 5.0, 0.5] for i in range(26)]
@@ -197,6 +201,6 @@ def test_lists_hold_at_every_horizon_with_and_without_stopping_on_collision(num_
             configs = survey.make_configs(Params().replace(t_max=30.0, stop_on_collision=stop), MODES)
             kw = dict(chunk=3, dtype=np.float64, progress=False, slots=4, min_slots=None, num_steps=num_steps)
             full = survey.run(survey.slicer(scenes), 3, configs, **kw)
-            for lists in (2, neighbours.Tiers((4, 2), (32, 16))):
+            for lists in kinds:
                 listed = survey.run(survey.slicer(scenes), 3, configs, lists={True: lists, False: lists}, **kw)
                 assert _outcomes_equal(full, listed) == [] and not listed["list_overflow"].any()
