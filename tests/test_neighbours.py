@@ -4,7 +4,6 @@ and recomputed, and the pieces (compaction, index maps) agree with plain NumPy."
 
 from __future__ import annotations
 
-import dataclasses
 
 import jax
 import numpy as np
@@ -14,28 +13,27 @@ import jax.numpy as jnp
 
 from orbital_jax import Params, make_world, neighbours, perception, selection, stack_worlds, survey, worlds
 from orbital_jax.campaign import _pad_slots
-from orbital_jax.types import Motion
 
 SIZE, OBSTACLES = 24.0, 56  # the paper's density (25 in 16²) in a larger square: lists pay here
 FAMILIES = {"paper": {}, "sparse": {}, "dense": {}, "u-trap": {}, "paper, moving": {"obstacle_speed": 0.1}}
 PER_FAMILY = 200  # worlds of each family (100 of the moving one)
-MODES = ["orbital", "reactive"]
+MODES = ["orbital", "orbital-rule1-centre", "reactive"]
 
 
 def _family_worlds(params: Params):
-    """PER_FAMILY worlds of every family, as one batch padded to one slot count (the standing families'
-    obstacles get zero velocities beside the moving ones: one program runs them all)."""
-    batches = []
+    """PER_FAMILY worlds of every standing family, as one batch padded to one slot count (no `Motion`: the
+    path of static worlds), and PER_FAMILY // 2 of the moving one."""
+    standing, moving = [], None
     for name, changes in FAMILIES.items():
         family = worlds.make_family(name.split(",")[0], obstacles=OBSTACLES, size=SIZE, **changes)
         count = PER_FAMILY if "moving" not in name else PER_FAMILY // 2
-        batches.append(jax.tree.map(np.asarray, worlds.generate(7, np.arange(count), family, params=params)))
-    slots = max(b.obstacles.shape[1] for b in batches)
-    padded = [_pad_slots(b, slots) for b in batches]
-    moving = next(b.motion for b in padded if b.motion is not None)
-    still = Motion(np.zeros((PER_FAMILY, slots, 2)), np.broadcast_to(moving.bounds[:1], (PER_FAMILY, 4)))
-    padded = [b if b.motion is not None else dataclasses.replace(b, motion=still) for b in padded]
-    return jax.tree.map(lambda *a: np.concatenate(a), *padded)
+        batch = jax.tree.map(np.asarray, worlds.generate(7, np.arange(count), family, params=params))
+        if batch.motion is None:
+            standing.append(batch)
+        else:
+            moving = batch
+    slots = max(b.obstacles.shape[1] for b in standing)
+    return jax.tree.map(lambda *a: np.concatenate(a), *[_pad_slots(b, slots) for b in standing]), moving
 
 
 def _outcomes_equal(a: dict, b: dict) -> list[str]:
@@ -44,49 +42,58 @@ def _outcomes_equal(a: dict, b: dict) -> list[str]:
 
 @pytest.fixture(scope="module")
 def compared():
-    """Full pass and lists on the same worlds, float64, 60 s of each run (600 periods): the orbital runs on
-    two tiers of lists, the reactive ones on one."""
+    """Full pass and lists on the same worlds, float64, 60 s of each run (600 periods), standing and
+    moving: the orbital runs (Rule 1 by the edge of the circle of influence, and by its centre) on two
+    tiers of lists, the reactive ones on one."""
     with jax.enable_x64(True):
         params = Params().replace(t_max=60.0)
         configs = survey.make_configs(params, MODES)
-        batch = _family_worlds(params)
-        kw = dict(chunk=len(batch.start), dtype=np.float64, progress=False, slots=128, min_slots=64)
-        full = survey.run(survey.slicer(batch), len(batch.start), configs, **kw)
         # orbital on two tiers (40 obstacles every 32 periods, 24 of those every 16), reactive on one
         tiers = {True: neighbours.Tiers((40, 24), (32, 16)), False: 24}
-        listed = survey.run(survey.slicer(batch), len(batch.start), configs, lists=tiers, **kw)
-        return full, listed
+        runs = []
+        for batch in _family_worlds(params):
+            kw = dict(chunk=len(batch.start), dtype=np.float64, progress=False, slots=128, min_slots=64)
+            runs.append((survey.run(survey.slicer(batch), len(batch.start), configs, **kw),
+                         survey.run(survey.slicer(batch), len(batch.start), configs, lists=tiers, **kw)))
+        return runs
 
 
 def test_lists_give_the_full_pass_outcomes_bit_for_bit_on_every_family(compared):
-    full, listed = compared
-    assert _outcomes_equal(full, listed) == []
-    # the lists did the work: few jobs fell back to the full pass
-    assert listed["list_overflow"].mean() < 0.05
+    for full, listed in compared:
+        assert _outcomes_equal(full, listed) == []
+        # the lists did the work: few jobs fell back to the full pass
+        assert listed["list_overflow"].mean() < 0.05
 
 
 def test_the_compared_runs_avoid_obstacles(compared):
-    full, _ = compared
-    per_family = np.split(full["time_avoiding"] > 0, np.cumsum([PER_FAMILY] * (len(FAMILIES) - 1)), axis=1)
+    (standing, _), (moving, _) = compared
+    per_family = np.split(standing["time_avoiding"] > 0, np.cumsum([PER_FAMILY] * (len(FAMILIES) - 2)), axis=1)
+    per_family.append(moving["time_avoiding"] > 0)
     assert all(avoided.mean() > 0.9 for avoided in per_family)  # nearly every run of each family avoided
 
 
-@pytest.mark.parametrize("lists", [6, neighbours.Tiers((6, 6), (32, 16)), neighbours.Tiers((29, 6), (32, 16))],
-                         ids=["one tier", "two tiers", "the inner tier"])
-def test_an_overflowing_list_and_an_outrun_skin_are_caught_and_recomputed(lists):
-    """A wall of 30 obstacles across the way does not fit a 6-obstacle list (overflow, on one tier, on
-    both, or on the inner of two); the free attraction runs at K·d ≈ 1.7 m/s, beyond v_max, farther than
-    its skin in a block (stale). Both are flagged in list_overflow and give the full pass's outcomes."""
+@pytest.mark.parametrize("lists, outer", [(6, None), (neighbours.Tiers((6, 6), (32, 16)), None),
+                                          (neighbours.Tiers((40, 6), (32, 16)), 40)],
+                         ids=["one tier", "two tiers", "the inner tier only"])
+def test_an_overflowing_list_and_an_outrun_skin_are_caught_and_recomputed(lists, outer):
+    """A wall of 30 obstacles across the way (and 30 far ones) does not fit a 6-obstacle list (overflow,
+    on one tier, on both, or on the inner of two only: an outer tier of `outer` obstacles alone holds the
+    wall); the free attraction runs at K·d ≈ 1.7 m/s, beyond v_max, farther than its skin in a block
+    (stale). Both are flagged in list_overflow and give the full pass's outcomes."""
     with jax.enable_x64(True):
         wall = [[18.0 + 0.9 * np.cos(a), 18.0 + 0.9 * np.sin(a), 0.4] for a in np.linspace(0, np.pi, 30)]
         far = [[40.0 + 2.0 * i, 5.0, 0.5] for i in range(30)]
-        scenes = stack_worlds([make_world((11.0, 11.0), (25.0, 25.0), wall),
-                               make_world((11.0, 11.0), (25.0, 25.0), far)])
+        farther = [[40.0 + 2.0 * i, 60.0, 0.5] for i in range(30)]
+        scenes = stack_worlds([make_world((11.0, 11.0), (25.0, 25.0), wall + far),
+                               make_world((11.0, 11.0), (25.0, 25.0), far + farther)])
         params = Params().replace(t_max=40.0)
         configs = survey.make_configs(params, ["orbital", "reactive", "orbital-free-attraction"])
         kw = dict(chunk=2, dtype=np.float64, progress=False, slots=8, min_slots=None)
         full = survey.run(survey.slicer(scenes), 2, configs, **kw)
         listed = survey.run(survey.slicer(scenes), 2, configs, lists={True: lists, False: lists}, **kw)
+        if outer is not None:  # the outer tier alone fails only the free attraction (stale)
+            alone = survey.run(survey.slicer(scenes), 2, configs, lists={True: outer, False: outer}, **kw)
+            np.testing.assert_array_equal(alone["list_overflow"], [[0, 0], [0, 0], [1, 1]])
     assert _outcomes_equal(full, listed) == []
     np.testing.assert_array_equal(listed["list_overflow"], [[1, 0], [1, 0], [1, 1]])
 
@@ -109,14 +116,15 @@ def _picked_and_nearest(p, world, params):
     its gap (the clearance)."""
     d_ro, d_to, d_pro, d_seg, r_infl = perception.perceive(p, world, params)
     candidates = selection.constrained(d_ro, d_seg, r_infl, world.valid, params.orbital)
-    k, avoid = selection.rule1(candidates, d_ro - r_infl, d_pro, d_to)
+    k, avoid = selection.rule1(candidates, d_ro - jnp.where(params.rule1_edge, r_infl, 0.0), d_pro, d_to)
     gap = jnp.where(world.valid, d_ro - params.robot_radius - world.obstacles[:, 2], jnp.inf)
     return jnp.where(avoid, k, -1), jnp.argmin(gap), jnp.min(gap)
 
 
-@pytest.mark.parametrize("orbital", [True, False])
+@pytest.mark.parametrize("orbital, rule1_edge", [(True, True), (True, False), (False, True)],
+                         ids=["orbital", "orbital, Rule 1 by the centre", "reactive"])
 @pytest.mark.parametrize("least", [0.0, np.inf])
-def test_every_obstacle_rule1_may_pick_within_the_skin_is_listed(orbital, least):
+def test_every_obstacle_rule1_may_pick_within_the_skin_is_listed(orbital, rule1_edge, least):
     """The listing criteria at their limit, float64: from each of 16 build positions in each of 64 worlds,
     the robot moved by 0.95–1.0 of the skin in 64 directions (the worst case of every bound), with a
     least clearance so far of 0 (the clearance band then holds only obstacles within a skin of the
@@ -125,7 +133,7 @@ def test_every_obstacle_rule1_may_pick_within_the_skin_is_listed(orbital, least)
     unless its gap stays above the least clearance: then no metric changes); and the list is much shorter
     than the world, so the bounds do cut."""
     with jax.enable_x64(True):
-        params = Params().replace(orbital=orbital)
+        params = Params().replace(orbital=orbital, rule1_edge=rule1_edge)
         family = worlds.make_family("paper", obstacles=400, size=64.0)
         batch = worlds.generate(5, np.arange(64), family, params=params)
         rng = np.random.default_rng(11)
