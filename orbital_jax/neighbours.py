@@ -56,7 +56,6 @@ import jax.numpy as jnp
 
 from . import motion, perception
 from .noise import Noise
-from .safe import safe_divide
 from .types import Params, World
 
 SLACK = 1e-4  # [m] added to the listing radii (with 64 ulps of the coordinates): a rounding never matters
@@ -76,8 +75,9 @@ def fastest(world: World):
     return jnp.max(jnp.hypot(world.motion.velocity[:, 0], world.motion.velocity[:, 1]), axis=0)
 
 
-def skin(params: Params, world: World, periods: int):
-    """How far the robot (at v_max) and the fastest obstacle together move in `periods` periods [m]."""
+def skin(params: Params, world: World, periods):
+    """How far the robot (at v_max) and the fastest obstacle together move in `periods` periods [m]
+    (`periods` may be traced)."""
     return (params.v_max + fastest(world)) * params.dt * periods
 
 
@@ -98,10 +98,7 @@ def listed(p, t, world: World, params: Params, previous, reach, least=jnp.inf):
     # along the segment an obstacle stays constrained (a moving one moves itself: no such factor).
     slack = 2.0 * (radius - reach)
     if world.motion is None:
-        ux, uy = world.target[0] - p[0], world.target[1] - p[1]
-        lam = jnp.clip(safe_divide((now.obstacles[:, 0] - p[0]) * ux + (now.obstacles[:, 1] - p[1]) * uy,
-                                   ux * ux + uy * uy), 0.0, 1.0)
-        drift = jnp.where(params.orbital, 1.0 - lam, 1.0)
+        drift = jnp.where(params.orbital, 1.0 - perception.segment_fraction(p, now), 1.0)
     else:
         drift = 1.0
     firm = now.valid & (distance + drift * reach + slack <= r_infl)
@@ -190,7 +187,7 @@ HEADROOM = 1.25  # capacity over the most obstacles the sample listed (jax-md's 
 def _counts(positions, batch: World, params: Params, periods):
     """(poses, worlds) how many obstacles `listed` holds at each position of each world of `batch`."""
     def one(p, world):
-        return jnp.sum(listed(p, 0, world, params, jnp.int32(-1), skin(params, world, 1) * periods), axis=0)
+        return jnp.sum(listed(p, 0, world, params, jnp.int32(-1), skin(params, world, periods)), axis=0)
 
     return jax.vmap(jax.vmap(one), in_axes=(0, None))(positions, batch)
 

@@ -32,6 +32,17 @@ def clearance(p, world: World, params: Params):
     return clearance_from(distances(p, world), world, params)
 
 
+def _fraction(rx, ry, ux, uy, length2):
+    """λ ∈ [0, 1] of the point p + λ u of the segment [p, p + u] nearest the centres at r (relative to p)."""
+    return jnp.clip(safe_divide(rx * ux + ry * uy, length2), 0.0, 1.0)
+
+
+def segment_fraction(p, world: World):
+    """λ_i ∈ [0, 1]: p + λ_i (T − p) is the point of [p, T] nearest centre i (0 at p = T)."""
+    ux, uy = world.target[0] - p[0], world.target[1] - p[1]
+    return _fraction(world.obstacles[:, 0] - p[0], world.obstacles[:, 1] - p[1], ux, uy, ux * ux + uy * uy)
+
+
 def perceive(p, world: World, params: Params, margin=None):
     """Per-obstacle perceptions: d_ro, d_to, d_pro (to the line (l)), d_seg (to the segment [p, T])
     and r_infl. At p = T the line is undefined: d_pro falls back to d_ro and the segment is the point p.
@@ -43,6 +54,6 @@ def perceive(p, world: World, params: Params, margin=None):
     d_ro = safe_hypot(rx, ry)
     d_to = safe_hypot(world.target[0] - cx, world.target[1] - cy)
     d_pro = safe_divide(jnp.abs(ux * ry - uy * rx), jnp.sqrt(length2), fallback=d_ro)
-    lam = jnp.clip(safe_divide(rx * ux + ry * uy, length2), 0.0, 1.0)
+    lam = _fraction(rx, ry, ux, uy, length2)
     d_seg = safe_hypot(rx - lam * ux, ry - lam * uy)
     return d_ro, d_to, d_pro, d_seg, influence_radius(world, params, margin)
