@@ -28,9 +28,12 @@ A start or target inside an inflated disc (closer to its centre than r − ε) m
 generated with (they keep both outside every circle of influence, larger than the inflated disc); a
 larger `robot_radius` can.
 
-`shortest_paths` gives the batch's passability and lengths; `shortest_path` one world's path itself.
-Cost: about 1.8 ms per 25-obstacle `paper` world and 3.2 ms per `dense` one (40 obstacles) on one CPU core,
-most of it building and testing the candidate edges (A* visits few nodes).
+`shortest_paths` gives the batch's passability and lengths, computed by `tangent_search` (the same
+graph searched lazily, compiled with Numba: about 70 µs per 25-obstacle `paper` world, 0.1–0.2 s at 400
+to 1000 obstacles, on one CPU core); `shortest_path` builds one world's whole graph here in NumPy and
+returns the path itself. It is the plain reference the batch search is tested against (tests/
+test_oracle.py), and costs about 1.6 ms per `paper` world, most of it building and testing the
+candidate edges (A* visits few nodes).
 """
 
 from __future__ import annotations
@@ -50,18 +53,17 @@ def shortest_paths(worlds: World, robot_radius: float | np.ndarray) -> tuple[np.
     """`passable` (B,) bool and `length` (B,) float64 [m] of the shortest path of the robot's centre from
     start to target, among the valid obstacles inflated by `robot_radius` (a scalar, or one per world);
     `length` is inf where not passable. A single (unbatched) world gives 0-d arrays."""
+    from .tangent_search import lengths  # imports Numba: only where the oracle runs
+
     start = np.asarray(worlds.start, np.float64)
     single = start.ndim == 1
-    start = start.reshape(-1, 2)
+    start = np.ascontiguousarray(start.reshape(-1, 2))
     batch = len(start)
-    target = np.asarray(worlds.target, np.float64).reshape(batch, 2)
-    obstacles = np.asarray(worlds.obstacles, np.float64).reshape(batch, -1, 3)
-    valid = np.asarray(worlds.valid, bool).reshape(batch, -1)
-    radius = np.broadcast_to(np.asarray(robot_radius, np.float64), (batch,))
-    length = np.empty(batch)
-    for b in range(batch):
-        circles = obstacles[b][valid[b]]
-        length[b] = shortest_path(start[b], target[b], circles[:, :2], circles[:, 2] + radius[b]).length
+    target = np.ascontiguousarray(np.asarray(worlds.target, np.float64).reshape(batch, 2))
+    obstacles = np.ascontiguousarray(np.asarray(worlds.obstacles, np.float64).reshape(batch, -1, 3))
+    valid = np.ascontiguousarray(np.asarray(worlds.valid, bool).reshape(batch, -1))
+    radius = np.ascontiguousarray(np.broadcast_to(np.asarray(robot_radius, np.float64), (batch,)))
+    length = lengths(start, target, obstacles, valid, radius)
     passable = np.isfinite(length)
     if single:
         return passable[0], length[0]
@@ -84,7 +86,8 @@ _NO_PATH = Path(np.inf, np.empty((0, 2)), np.empty(0, np.int64), np.empty(0))
 
 def shortest_path(start, target, centres, radii) -> Path:
     """Shortest path of a point from `start` to `target` (each (2,)) avoiding the open discs `centres`
-    (K, 2), `radii` (K,)."""
+    (K, 2), `radii` (K,): the whole tangent graph, searched by A* (the plain reference of
+    `shortest_paths`)."""
     start, target = np.asarray(start, np.float64), np.asarray(target, np.float64)
     centres = np.asarray(centres, np.float64).reshape(-1, 2)
     radii = np.asarray(radii, np.float64).reshape(-1)

@@ -253,7 +253,8 @@ def test_random_paper_worlds_agree_with_the_grid():
         circles = obstacles[b][valid[b]]
         grid = _grid_length(start[b], target[b], circles[:, :2], circles[:, 2] + robot, cell)
         if passable[b]:
-            assert _checked_path(start[b], target[b], circles[:, :2], circles[:, 2] + robot).length == length[b]
+            path = _checked_path(start[b], target[b], circles[:, :2], circles[:, 2] + robot)
+            assert path.length == pytest.approx(length[b], rel=1e-12)
         assert np.isfinite(grid) == passable[b] or (passable[b] and not wider_passable[b]), b
         if np.isfinite(grid):
             straight = np.linalg.norm(target[b] - start[b])
@@ -282,15 +283,41 @@ def test_padding_with_garbage_and_per_world_radius():
     assert np.all(shortest_paths(batch, radii + 0.2)[1] >= length - 1e-9)
 
 
+def _reference(batch, radii):
+    """passable, length of every world by the eager NumPy tangent graph (`shortest_path`)."""
+    obstacles, valid = np.asarray(batch.obstacles, float), np.asarray(batch.valid)
+    start, target = np.asarray(batch.start, float), np.asarray(batch.target, float)
+    length = np.array([shortest_path(start[b], target[b], obstacles[b][valid[b]][:, :2],
+                                     obstacles[b][valid[b]][:, 2] + radii[b]).length for b in range(len(start))])
+    return np.isfinite(length), length
+
+
 def test_the_disc_tests_in_passes_give_the_lengths_of_one_pass(monkeypatch):
     """`_segments_blocked` tests segment × disc pairs PAIRS_PER_PASS at a time (bounded memory): passes of
     a few segments each give every length bit for bit."""
     from orbital_jax import oracle
 
     batch = worlds.generate(4, np.arange(12), "dense")
-    passable, length = shortest_paths(batch, 0.8)
+    radii = np.full(12, 0.8)
+    passable, length = _reference(batch, radii)
     monkeypatch.setattr(oracle, "PAIRS_PER_PASS", 7 * batch.obstacles.shape[1])  # 7 segments a pass
-    passable_in_passes, length_in_passes = shortest_paths(batch, 0.8)
+    passable_in_passes, length_in_passes = _reference(batch, radii)
     np.testing.assert_array_equal(passable, passable_in_passes)
     np.testing.assert_array_equal(length, length_in_passes)
     assert passable.mean() > 0.5
+
+
+@pytest.mark.parametrize("family", ["paper", "sparse", "dense", "u-trap"])
+def test_the_lazy_batch_search_agrees_with_the_whole_tangent_graph(family):
+    """`shortest_paths` (tangent_search: lazy A*, only the graph it reaches) against `shortest_path` (the
+    whole graph) on 150 worlds, with robot radii from 0.1 to 1.6 m: wider robots merge discs into
+    overlapping clusters (covered arcs), nest them and close gaps (impassable worlds)."""
+    batch = worlds.generate(11, np.arange(150), family)
+    radii = np.random.default_rng(3).uniform(0.1, 1.6, 150)
+    passable, length = shortest_paths(batch, radii)
+    expected_passable, expected_length = _reference(batch, radii)
+    np.testing.assert_array_equal(passable, expected_passable)
+    np.testing.assert_allclose(length[passable], expected_length[passable], rtol=1e-12)
+    assert not passable.all() or family in ("paper", "sparse")  # impassable worlds compared too
+    straight = np.linalg.norm(np.asarray(batch.target) - np.asarray(batch.start), axis=1)
+    assert np.mean(length[passable] > straight[passable] + 1e-6) > 0.9  # few free straight lines

@@ -1,0 +1,374 @@
+"""The shortest-path oracle's batch search: lazy A* over the tangent graph, compiled with Numba.
+
+It computes the same length as `oracle.shortest_path` (the eager NumPy tangent graph, the plain
+reference it is tested against) with the same tolerance rules (oracle's docstring), but builds only the
+part of the graph that A* reaches, so a 25-obstacle `paper` world costs tens of microseconds instead of
+about 1.6 ms:
+
+- A state is an arrival on circle i along a tangent, with its turning sense σ (+1 counter-clockwise):
+  a shortest path wraps i in the sense it arrived with and leaves along a tangent of the same sense
+  (an outer tangent arrives at the next circle with sense σ, an inner one with −σ; the target has one
+  tangent per sense). Its cost: the arc on i (radius × the angle swept, free only where no other disc
+  covers it) plus the tangent segment.
+- Departures are built once per (circle, sense), at its first expansion, and ordered by segment +
+  straight line to the target, a lower bound of what they add. Each expanded state pushes one cursor
+  that walks that order: its key, g + the next departure's bound, bounds every departure it has not
+  pushed yet, so A* meets each departure in time without pushing the ~2N of them.
+- Edges are checked lazily: a tangent segment is tested against the discs only when its arrival is
+  popped (lazy A*: the first valid arrival popped at a node is its shortest, the heuristic — the
+  straight-line distance to the target — being consistent).
+- An arrival that an expanded one on the same circle and sense reaches at no greater cost by wrapping
+  adds nothing (its departures are the other's, wrapped further), and is not expanded.
+
+Every length agrees with `oracle.shortest_path` to round-off (tests/test_oracle.py).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from .oracle import RELATIVE_TOLERANCE, TWO_PI
+
+_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@_jit
+def _dist(ax, ay, bx, by):
+    dx, dy = bx - ax, by - ay
+    return math.sqrt(dx * dx + dy * dy)
+
+
+@_jit
+def _blocked(px, py, qx, qy, cx, cy, reach2):
+    """Whether segment p–q comes closer than sqrt(reach2) to some centre (oracle._segments_blocked)."""
+    ax, ay = qx - px, qy - py
+    length2 = max(ax * ax + ay * ay, 1e-300)
+    for m in range(len(cx)):
+        tx, ty = cx[m] - px, cy[m] - py
+        t = min(max((tx * ax + ty * ay) / length2, 0.0), 1.0)
+        mx, my = tx - t * ax, ty - t * ay
+        if mx * mx + my * my < reach2[m]:
+            return True
+    return False
+
+
+@_jit
+def _covered_arcs(cx, cy, rad):
+    """For each circle, the arcs other discs cover (oracle._covered_arcs), as a CSR list: the entries
+    ptr[i]..ptr[i+1] of (middle angle, half-width)."""
+    k = len(rad)
+    count = np.zeros(k + 1, np.int64)
+    for i in range(k):
+        for j in range(i + 1, k):
+            if _crossing(cx, cy, rad, i, j):
+                count[i + 1] += 1
+                count[j + 1] += 1
+    ptr = np.cumsum(count)
+    middle, half = np.empty(ptr[k]), np.empty(ptr[k])
+    fill = ptr[:k].copy()
+    for i in range(k):
+        for j in range(k):
+            if count[i + 1] and j != i and _crossing(cx, cy, rad, i, j):
+                dx, dy = cx[j] - cx[i], cy[j] - cy[i]
+                gap2 = dx * dx + dy * dy
+                cosine = (rad[i] * rad[i] + gap2 - rad[j] * rad[j]) / (2.0 * rad[i] * math.sqrt(gap2))
+                half[fill[i]] = math.acos(min(1.0, max(-1.0, cosine)))
+                middle[fill[i]] = math.atan2(dy, dx)
+                fill[i] += 1
+    return ptr, middle, half
+
+
+@_jit
+def _crossing(cx, cy, rad, i, j):
+    """Whether circles i and j cross (each disc holds part of the other's circle)."""
+    dx, dy = cx[j] - cx[i], cy[j] - cy[i]
+    gap2 = dx * dx + dy * dy
+    apart, sum_ = rad[i] - rad[j], rad[i] + rad[j]
+    return apart * apart < gap2 < sum_ * sum_
+
+
+@_jit
+def _arc_free(i, first, span, ptr, middle, half, angular_tol):
+    """Whether the counter-clockwise arc of circle i from angle `first` sweeping `span` is free of the
+    covered arcs (oracle._free_arcs' test)."""
+    for e in range(ptr[i], ptr[i + 1]):
+        if half[e] <= angular_tol:
+            continue
+        start = (middle[e] - half[e] - first) % TWO_PI
+        if start < span - angular_tol or start + 2.0 * half[e] > TWO_PI + angular_tol:
+            return False
+    return True
+
+
+@_jit
+def _sweep(theta_from, theta_to, sense):
+    """The angle swept from theta_from to theta_to turning with `sense`, in [0, 2π), and where that arc
+    starts counter-clockwise."""
+    if sense > 0:
+        return (theta_to - theta_from) % TWO_PI, theta_from
+    return (theta_from - theta_to) % TWO_PI, theta_to
+
+
+@_jit
+def _tangent(px, py, cx, cy, r, sign):
+    """The point where a tangent from (px, py) touches circle (cx, cy, r): the normal from the centre,
+    turned by `sign` × arccos(r / distance) from the direction of the point."""
+    ux, uy = px - cx, py - cy
+    d = math.sqrt(ux * ux + uy * uy)
+    a = min(1.0, r / d)
+    b = sign * math.sqrt(max(0.0, 1.0 - a * a))
+    return cx + r * (a * ux - b * uy) / d, cy + r * (b * ux + a * uy) / d
+
+
+@_jit
+def _grow(a, n):
+    bigger = np.empty(2 * len(a), a.dtype)
+    bigger[:n] = a[:n]
+    return bigger
+
+
+@_jit
+def _push(key, entry, n, f, e):
+    """Add entry e with key f to the binary heap of n entries (key, entry)."""
+    i = n
+    while i > 0:
+        parent = (i - 1) >> 1
+        if key[parent] <= f:
+            break
+        key[i], entry[i] = key[parent], entry[parent]
+        i = parent
+    key[i], entry[i] = f, e
+
+
+@_jit
+def _drop_top(key, entry, n):
+    """Remove the top of the binary heap of n entries."""
+    n -= 1
+    f, e = key[n], entry[n]
+    i = 0
+    while True:
+        child = 2 * i + 1
+        if child >= n:
+            break
+        if child + 1 < n and key[child + 1] < key[child]:
+            child += 1
+        if f <= key[child]:
+            break
+        key[i], entry[i] = key[child], entry[child]
+        i = child
+    key[i], entry[i] = f, e
+
+
+@_jit
+def search(sx, sy, tx, ty, cx, cy, rad, tol):
+    """Length of the shortest path from (sx, sy) to (tx, ty) around the open discs (cx, cy, rad)
+    (neither end inside one, no disc inside another), inf if there is none."""
+    k = len(rad)
+    reach2 = np.empty(k)
+    for m in range(k):
+        reach2[m] = max(rad[m] - tol, 0.0) ** 2
+    if not _blocked(sx, sy, tx, ty, cx, cy, reach2):
+        return _dist(sx, sy, tx, ty)
+    ptr, middle, half = _covered_arcs(cx, cy, rad)
+    beyond = np.empty(k)  # |c_j − T| − r_j: no point of circle j is nearer the target
+    for j in range(k):
+        beyond[j] = max(_dist(cx[j], cy[j], tx, ty) - rad[j], 0.0)
+
+    # Each circle's departures in increasing lower bound (`_order`), once, at its first expansion:
+    # order[first[i]:first[i] + k] holds j (−1: the target) at bound[...] .
+    order, bound = np.empty(k * k, np.int64), np.empty(k * k)
+    first = np.full(k, -1, np.int64)
+    used = 0
+    # Expanded states (arrivals): circle, sense, angle, cost g, and the previous one of its slot
+    # (slot 2i: circle i counter-clockwise, 2i + 1 clockwise).
+    s_circle, s_sense = np.empty(16, np.int64), np.empty(16, np.int64)
+    s_theta, s_g, s_prev = np.empty(16), np.empty(16), np.empty(16, np.int64)
+    slot_last = np.full(2 * k, -1, np.int64)
+    states = 0
+    # Heap entries: an arrival (a tangent p–q reaching `node` on `circle` with `sense`, at cost g; node
+    # −1: the target), or a cursor (node −2; `circle` holds its state, `sense` the position of that
+    # state's next departure in its circle's order).
+    n = 4 * k + 64
+    e_px, e_py, e_qx, e_qy, e_g = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    e_node, e_circle, e_sense = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64)
+    heap_key, heap_entry = np.empty(n), np.empty(n, np.int64)
+    entries = 0
+    heap = 0
+    # Nodes: the start's tangent point 2j + (σ < 0); then 2k + 4 (i k + j) + 2 (inner) + (σ < 0).
+    closed = np.zeros(2 * k + 4 * k * k, np.bool_)
+    lines = np.empty((2, 7))  # the (at most 2) tangents of one departure: p, q, node, circle, sense
+
+    for j in range(2 * k):
+        qx, qy = _tangent(sx, sy, cx[j // 2], cy[j // 2], rad[j // 2], 1.0 - 2.0 * (j % 2))  # +: arrives CCW
+        e_px[entries], e_py[entries], e_qx[entries], e_qy[entries] = sx, sy, qx, qy
+        e_g[entries] = _dist(sx, sy, qx, qy)
+        e_node[entries], e_circle[entries], e_sense[entries] = j, j // 2, 1 - 2 * (j % 2)
+        _push(heap_key, heap_entry, heap, e_g[entries] + _dist(qx, qy, tx, ty), entries)
+        heap += 1
+        entries += 1
+
+    while heap > 0:
+        e = heap_entry[0]
+        _drop_top(heap_key, heap_entry, heap)
+        heap -= 1
+        while entries + 3 > len(e_g):
+            e_px, e_py, e_qx, e_qy = _grow(e_px, entries), _grow(e_py, entries), _grow(e_qx, entries), _grow(e_qy, entries)
+            e_g, e_node, e_circle = _grow(e_g, entries), _grow(e_node, entries), _grow(e_circle, entries)
+            e_sense, heap_key, heap_entry = _grow(e_sense, entries), _grow(heap_key, heap), _grow(heap_entry, heap)
+        if e_node[e] == -2:  # a cursor: push its state's next departure, and move on
+            st, pos = e_circle[e], e_sense[e]
+            i, sense = s_circle[st], s_sense[st]
+            j = order[first[i] + pos]
+            count = _departure(i, j, sense, tx, ty, cx, cy, rad, lines)
+            for a in range(count):
+                node = int(lines[a, 4])
+                if node >= 0 and closed[node]:
+                    continue
+                theta = math.atan2(lines[a, 1] - cy[i], lines[a, 0] - cx[i])
+                span, start = _sweep(s_theta[st], theta, sense)
+                if not _arc_free(i, start, span, ptr, middle, half, tol / rad[i]):
+                    continue
+                e_px[entries], e_py[entries], e_qx[entries], e_qy[entries] = lines[a, 0], lines[a, 1], lines[a, 2], lines[a, 3]
+                e_g[entries] = s_g[st] + rad[i] * span + _dist(lines[a, 0], lines[a, 1], lines[a, 2], lines[a, 3])
+                e_node[entries], e_circle[entries], e_sense[entries] = node, int(lines[a, 5]), int(lines[a, 6])
+                _push(heap_key, heap_entry, heap, e_g[entries] + _dist(lines[a, 2], lines[a, 3], tx, ty), entries)
+                heap += 1
+                entries += 1
+            if pos + 1 < k:
+                e_node[entries], e_circle[entries], e_sense[entries] = -2, st, pos + 1
+                _push(heap_key, heap_entry, heap, s_g[st] + bound[first[i] + pos + 1], entries)
+                heap += 1
+                entries += 1
+            continue
+
+        node = e_node[e]
+        if node >= 0 and closed[node]:
+            continue
+        if _blocked(e_px[e], e_py[e], e_qx[e], e_qy[e], cx, cy, reach2):
+            continue
+        g = e_g[e]
+        if node < 0:
+            return g
+        closed[node] = True
+        i, sense = e_circle[e], e_sense[e]
+        slot = 2 * i + (sense < 0)
+        theta = math.atan2(e_qy[e] - cy[i], e_qx[e] - cx[i])
+        dominated = False
+        other = slot_last[slot]
+        while other >= 0 and not dominated:
+            span, start = _sweep(s_theta[other], theta, sense)
+            dominated = s_g[other] + rad[i] * span <= g and _arc_free(i, start, span, ptr, middle, half, tol / rad[i])
+            other = s_prev[other]
+        if dominated:
+            continue
+        if first[i] < 0:
+            first[i] = used
+            _order(i, tx, ty, cx, cy, rad, beyond, order[used:used + k], bound[used:used + k])
+            used += k
+        if states == len(s_g):
+            s_circle, s_sense, s_prev = _grow(s_circle, states), _grow(s_sense, states), _grow(s_prev, states)
+            s_theta, s_g = _grow(s_theta, states), _grow(s_g, states)
+        s_circle[states], s_sense[states], s_theta[states], s_g[states] = i, sense, theta, g
+        s_prev[states], slot_last[slot] = slot_last[slot], states
+        e_node[entries], e_circle[entries], e_sense[entries] = -2, states, 0
+        _push(heap_key, heap_entry, heap, g + bound[first[i]], entries)
+        heap += 1
+        entries += 1
+        states += 1
+    return np.inf
+
+
+@_jit
+def _order(i, tx, ty, cx, cy, rad, beyond, order, bound):
+    """Circle i's departures (j ≠ i, and −1 the target: k in all) by increasing lower bound of the
+    segment + straight line to the target they add: the inner tangent's length (no tangent to j is
+    shorter) + `beyond`[j]; for the target, its tangent's length."""
+    k = len(rad)
+    key, to = np.empty(k), np.empty(k, np.int64)
+    a = 0
+    for j in range(-1, k):
+        if j == i:
+            continue
+        if j < 0:
+            key[a] = math.sqrt(max((tx - cx[i]) ** 2 + (ty - cy[i]) ** 2 - rad[i] * rad[i], 0.0))
+        else:
+            d2 = (cx[j] - cx[i]) ** 2 + (cy[j] - cy[i]) ** 2
+            key[a] = math.sqrt(max(d2 - (rad[i] + rad[j]) ** 2, 0.0)) + beyond[j]
+        to[a] = j
+        a += 1
+    by = np.argsort(key)
+    order[:] = to[by]
+    bound[:] = key[by]
+
+
+@_jit
+def _departure(i, j, sense, tx, ty, cx, cy, rad, lines):
+    """The tangents leaving circle i turning `sense` toward j (−1: the target), as rows of `lines`
+    (p, q, arrival node, circle, sense); returns their count: 1 to the target; to a circle, the outer
+    tangent (arriving with `sense`; if neither disc holds the other) and the inner one (arriving with
+    −sense; if the discs are apart)."""
+    k = len(rad)
+    r = rad[i]
+    if j < 0:  # leaving counter-clockwise toward a point is arriving at it clockwise, reversed
+        px, py = _tangent(tx, ty, cx[i], cy[i], r, -float(sense))
+        lines[0, 0], lines[0, 1], lines[0, 2], lines[0, 3] = px, py, tx, ty
+        lines[0, 4], lines[0, 5], lines[0, 6] = -1, -1, 0
+        return 1
+    ex, ey = cx[j] - cx[i], cy[j] - cy[i]
+    d = math.sqrt(ex * ex + ey * ey)
+    ex, ey = ex / d, ey / d
+    n = 0
+    for inner in range(2):
+        if (inner == 0 and not d > abs(r - rad[j])) or (inner == 1 and not d >= r + rad[j]):
+            continue
+        c = min(1.0, max(-1.0, ((r + rad[j]) if inner else (r - rad[j])) / d))
+        s = -sense * math.sqrt(max(0.0, 1.0 - c * c))  # the normal at i: turned by −σ arccos(c) from c_i → c_j
+        nx, ny = c * ex - s * ey, c * ey + s * ex
+        flip = -1.0 if inner else 1.0  # the inner tangent touches j on the opposite normal
+        lines[n, 0], lines[n, 1] = cx[i] + r * nx, cy[i] + r * ny
+        lines[n, 2], lines[n, 3] = cx[j] + flip * rad[j] * nx, cy[j] + flip * rad[j] * ny
+        lines[n, 4] = 2 * k + 4 * (i * k + j) + 2 * inner + (sense < 0)
+        lines[n, 5], lines[n, 6] = j, -sense if inner else sense
+        n += 1
+    return n
+
+
+@_jit
+def _nested(cx, cy, rad, tol):
+    """Circles inside another disc (of two equal discs, the later one): oracle._nested."""
+    k = len(rad)
+    inside = np.zeros(k, np.bool_)
+    for i in range(k):
+        for j in range(k):
+            if i != j and not inside[i]:
+                gap = _dist(cx[i], cy[i], cx[j], cy[j])
+                if gap + rad[i] <= rad[j] + tol and (not gap + rad[j] <= rad[i] + tol or j < i):
+                    inside[i] = True
+    return inside
+
+
+@_jit
+def lengths(start, target, obstacles, valid, radius):
+    """(B,) shortest-path lengths of the robot's centre (inf: none), the worlds' obstacles (B, N, 3)
+    where `valid` (B, N), inflated by `radius` (B,): as oracle.shortest_path world by world."""
+    out = np.empty(start.shape[0])
+    for w in range(start.shape[0]):
+        index = np.flatnonzero(valid[w])
+        cx, cy = obstacles[w, index, 0].copy(), obstacles[w, index, 1].copy()
+        rad = obstacles[w, index, 2] + radius[w]
+        sx, sy, tx, ty = start[w, 0], start[w, 1], target[w, 0], target[w, 1]
+        scale = 1.0 + max(abs(sx), abs(sy), abs(tx), abs(ty))
+        for m in range(len(rad)):
+            scale = max(scale, 1.0 + max(abs(cx[m]), abs(cy[m]), rad[m]))
+        tol = RELATIVE_TOLERANCE * scale
+        out[w] = np.inf
+        ends_free = True  # an end inside a disc: not passable
+        for m in range(len(rad)):
+            ends_free &= _dist(sx, sy, cx[m], cy[m]) >= rad[m] - tol and _dist(tx, ty, cx[m], cy[m]) >= rad[m] - tol
+        if ends_free:
+            keep = ~_nested(cx, cy, rad, tol)
+            out[w] = search(sx, sy, tx, ty, cx[keep], cy[keep], rad[keep], tol)
+    return out
