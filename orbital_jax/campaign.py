@@ -147,7 +147,7 @@ def end_warnings(plan: Plan, oracle: bool = False) -> list[str]:
     families never draw such worlds): the orbital controller may then circle for ever; one per
     configuration of a family whose t_max is shorter than the straight line from start to target takes at
     v_max (a large `size`): every run would time out; and, with the shortest-path `oracle`, one where a
-    world has more than ORACLE_NOTICE obstacles: its cost grows as their cube."""
+    world has more than ORACLE_NOTICE obstacles: its cost grows faster than the runs'."""
     from .worldfile import ends_in_influence
 
     lines = []
@@ -158,9 +158,9 @@ def end_warnings(plan: Plan, oracle: bool = False) -> list[str]:
         else:
             slots = max(family.slots for family in plan.families)
         if slots > ORACLE_NOTICE:
-            lines.append(f"{slots} obstacles: the shortest-path oracle (passable, shortest_path, SPL) grows as the "
-                         "cube of the obstacle count, seconds to minutes per world at this size; --no-oracle "
-                         "skips it (docs/reference.md)")
+            lines.append(f"{slots} obstacles: the shortest-path oracle (passable, shortest_path, SPL) may cost more "
+                         "than the runs at this size (about 0.1 s per world at 1000 obstacles); --no-oracle skips "
+                         "it (docs/reference.md)")
     if not plan.worlds_file:
         for group, family in zip(plan.groups, plan.families):
             distance = math.dist(family.start, family.target)
