@@ -87,8 +87,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--command-rate", default="", metavar="N1,N2",
                    help="also time the whole survey command at N1 and N2 worlds (a fresh process each), in "
                         "its default layout, in one process and in one per core, with and without the "
-                        "shortest path oracle, and print its marginal rate beside the best loop's (default "
-                        "none)")
+                        "shortest path oracle, and print its marginal rate beside the best loop's and beside "
+                        "that loop timed again just before each row (default none)")
     p.add_argument("--obstacle-table", default="", metavar="N1,N2,...",
                    help="also time the paper survey at each obstacle count at the paper's density (side 16 √(N/25) "
                         "m, the first 200 s of each run), without and with candidate lists, each in a fresh "
@@ -171,7 +171,8 @@ def main(argv=None) -> int:
     if processes > 1 and jax.default_backend() == "cpu":  # one process on one core, then one per core
         one_core, many = (bench.bench_processes(args, count) for count in (1, processes))
         rows += [one_core, many]
-    best = max(r["rate"] for r in rows[2:])
+    best_row = max(rows[2:], key=lambda r: r["rate"])
+    best = best_row["rate"]
     report = {
         "device_kind": jax.devices()[0].device_kind, "backend": jax.default_backend(),
         "jax_version": jax.__version__, "cpu_count": os.cpu_count(), "modes": args.modes,
@@ -201,10 +202,15 @@ def main(argv=None) -> int:
     if sizes:
         report["scaling"] = bench.scaling_table(sizes, args.scaling_modes, args.slots, args.min_slots, args.chunk)
     if command_sizes:
-        report["command"] = bench.command_table(command_sizes, cores, args.repeat, best)
+        if "processes" in best_row:  # the best loop layout, timed again beside each command row
+            loop = lambda: bench.bench_processes(args, best_row["processes"])["rate"]  # noqa: E731
+        else:
+            loop = lambda: bench.bench_jax(make, args.worlds, configs, num_steps, best_row["devices"],  # noqa: E731
+                                           args.slots, args.min_slots, args.chunk, args.repeat)["rate"]
         print(f"the whole command, marginal rate between {command_sizes[0]} and {command_sizes[1]} worlds, "
-              f"beside the best loop ({best:.3g} live world-steps/s):")
-        print(bench.table(report["command"], ["engine", "marginal_rate", "share_of_best_loop"]))
+              f"beside the best loop ({best_row['engine']}, {best:.3g} live world-steps/s) and that loop timed "
+              f"again just before each row (loop_beside):")
+        report["command"] = bench.command_table(command_sizes, cores, args.repeat, best, loop)
     if args.out:
         from orbital_jax.report import write_atomic
 

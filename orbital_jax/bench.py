@@ -275,14 +275,26 @@ def scaling_table(sizes: list[int], modes: str, slots: int, min_slots: int, chun
     return rows
 
 
-def command_table(sizes: list[int], cores: int, repeat: int, best_loop: float) -> list[dict]:
+def command_table(sizes: list[int], cores: int, repeat: int, best_loop: float, loop) -> list[dict]:
     """`bench_command` in the command's default layout, in one process and in one per core, each with
-    and without the shortest-path oracle, with its share of `best_loop` (live world-steps/s)."""
+    and without the shortest-path oracle, with its share of `best_loop` (live world-steps/s) and of the
+    best loop layout timed again just before it (`loop()`, its rate): this machine's speed drifts by
+    tens of percent within minutes, so each row is also compared with a loop of its own minute."""
     layouts = [[], ["--processes", "1"]] + ([["--processes", str(cores)]] if cores > 1 else [])
-    rows = [bench_command(sizes, layout + oracle, repeat) for oracle in ([], ["--no-oracle"]) for layout in layouts]
-    for row in rows:
-        row["share_of_best_loop"] = row["marginal_rate"] / best_loop
+    rows = []
+    for oracle in ([], ["--no-oracle"]):
+        for layout in layouts:
+            beside = loop()
+            row = bench_command(sizes, layout + oracle, repeat)
+            row.update(share_of_best_loop=row["marginal_rate"] / best_loop, loop_beside=beside,
+                       share_of_loop_beside=row["marginal_rate"] / beside)
+            rows.append(row)
+            lines = table(rows[-1:], COMMAND_COLUMNS).splitlines()
+            print("\n".join(lines if len(rows) == 1 else lines[1:]), flush=True)  # the header once
     return rows
+
+
+COMMAND_COLUMNS = ["engine", "marginal_rate", "share_of_best_loop", "loop_beside", "share_of_loop_beside"]
 
 
 def obstacle_child(obstacles: int, lists: str, num_worlds: int, slots: int, min_slots: int, chunk: int) -> dict:

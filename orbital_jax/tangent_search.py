@@ -2,18 +2,19 @@
 
 It computes the same length as `oracle.shortest_path` (the eager NumPy tangent graph, the plain
 reference it is tested against) with the same tolerance rules (oracle's docstring), but builds only the
-part of the graph that A* reaches, so a 25-obstacle `paper` world costs tens of microseconds instead of
-about 1.6 ms:
+part of the graph that A* reaches: a 25-obstacle `paper` world costs about 75 µs instead of 1.6 ms.
 
 - A state is an arrival on circle i along a tangent, with its turning sense σ (+1 counter-clockwise):
   a shortest path wraps i in the sense it arrived with and leaves along a tangent of the same sense
   (an outer tangent arrives at the next circle with sense σ, an inner one with −σ; the target has one
   tangent per sense). Its cost: the arc on i (radius × the angle swept, free only where no other disc
   covers it) plus the tangent segment.
-- Departures are built once per (circle, sense), at its first expansion, and ordered by segment +
-  straight line to the target, a lower bound of what they add. Each expanded state pushes one cursor
-  that walks that order: its key, g + the next departure's bound, bounds every departure it has not
-  pushed yet, so A* meets each departure in time without pushing the ~2N of them.
+- Each circle's departures (toward every other circle, and the target) are ordered once, at its first
+  expansion, by a lower bound of what they add: the inner tangent's length (no tangent to that circle
+  is shorter) + how far that circle lies from the target. Each expanded state pushes one cursor that
+  walks that order: its key, g + the next bound, bounds every departure the state has not pushed yet,
+  so A* meets each in time without building or pushing the ~2N tangents of every state; a departure's
+  tangents (outer and inner, in the state's sense) are built when the cursor reaches it.
 - Edges are checked lazily: a tangent segment is tested against the discs only when its arrival is
   popped (lazy A*: the first valid arrival popped at a node is its shortest, the heuristic — the
   straight-line distance to the target — being consistent).
@@ -287,21 +288,32 @@ def _order(i, tx, ty, cx, cy, rad, beyond, order, bound):
     segment + straight line to the target they add: the inner tangent's length (no tangent to j is
     shorter) + `beyond`[j]; for the target, its tangent's length."""
     k = len(rad)
-    key, to = np.empty(k), np.empty(k, np.int64)
     a = 0
     for j in range(-1, k):
         if j == i:
             continue
         if j < 0:
-            key[a] = math.sqrt(max((tx - cx[i]) ** 2 + (ty - cy[i]) ** 2 - rad[i] * rad[i], 0.0))
+            key = math.sqrt(max((tx - cx[i]) ** 2 + (ty - cy[i]) ** 2 - rad[i] * rad[i], 0.0))
         else:
             d2 = (cx[j] - cx[i]) ** 2 + (cy[j] - cy[i]) ** 2
-            key[a] = math.sqrt(max(d2 - (rad[i] + rad[j]) ** 2, 0.0)) + beyond[j]
-        to[a] = j
+            key = math.sqrt(max(d2 - (rad[i] + rad[j]) ** 2, 0.0)) + beyond[j]
+        order[a], bound[a] = j, key
         a += 1
-    by = np.argsort(key)
-    order[:] = to[by]
-    bound[:] = key[by]
+    if k > INSERTION_SORT_MAX:
+        by = np.argsort(bound)
+        order[:] = order[by]
+        bound[:] = bound[by]
+        return
+    for a in range(1, k):  # insertion sort: no allocation, fastest for a few dozen entries
+        j, key = order[a], bound[a]
+        b = a
+        while b > 0 and bound[b - 1] > key:
+            order[b], bound[b] = order[b - 1], bound[b - 1]
+            b -= 1
+        order[b], bound[b] = j, key
+
+
+INSERTION_SORT_MAX = 64  # departures `_order` sorts by insertion; more by np.argsort
 
 
 @_jit
