@@ -223,10 +223,12 @@ def bench_command(sizes: list[int], flags: list[str], repeat: int = 1) -> dict:
             "marginal_rate": rate}
 
 
-def table(rows, keys) -> str:
+def table(rows, keys, width: int = 14) -> str:
+    """Rows as right-aligned columns, each at least `width` characters (a table printed a row at a time
+    keeps its columns with a width that fits every row)."""
     cells = [[f"{r.get(k, ''):.4g}" if isinstance(r.get(k), float) else str(r.get(k, "")) for k in keys]
              for r in rows]
-    widths = [max(14, len(k), *(len(row[i]) for row in cells)) for i, k in enumerate(keys)]
+    widths = [max(width, len(k), *(len(row[i]) for row in cells)) for i, k in enumerate(keys)]
     return "\n".join("  ".join(f"{c:>{w}}" for c, w in zip(line, widths)) for line in [list(keys), *cells])
 
 
@@ -289,7 +291,7 @@ def command_table(sizes: list[int], cores: int, repeat: int, best_loop: float, l
             row.update(share_of_best_loop=row["marginal_rate"] / best_loop, loop_beside=beside,
                        share_of_loop_beside=row["marginal_rate"] / beside)
             rows.append(row)
-            lines = table(rows[-1:], COMMAND_COLUMNS).splitlines()
+            lines = table(rows[-1:], COMMAND_COLUMNS, width=42).splitlines()
             print("\n".join(lines if len(rows) == 1 else lines[1:]), flush=True)  # the header once
     return rows
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from .oracle import RELATIVE_TOLERANCE, TWO_PI
 
-_jit = nb.njit(cache=True, nogil=True, error_model="numpy")
+_jit = nb.njit(cache=True, error_model="numpy")
 
 
 @_jit
