@@ -321,3 +321,30 @@ def test_the_lazy_batch_search_agrees_with_the_whole_tangent_graph(family):
     assert not passable.all() or family in ("paper", "sparse")  # impassable worlds compared too
     straight = np.linalg.norm(np.asarray(batch.target) - np.asarray(batch.start), axis=1)
     assert np.mean(length[passable] > straight[passable] + 1e-6) > 0.9  # few free straight lines
+
+
+def test_the_lazy_search_agrees_on_degenerate_geometry():
+    """Small random scenes with what the families never draw: coincident and touching discs, zero radii,
+    no obstacle at all, the target at the start, ends near or inside discs."""
+    from orbital_jax.tangent_search import lengths
+
+    rng = np.random.default_rng(7)
+    kinds = set()
+    for _ in range(1000):
+        k = int(rng.integers(0, 12))
+        centres, radii = rng.uniform(0, 10, (k, 2)), rng.uniform(0, 2.5, k) * (rng.random(k) > 0.1)
+        if k > 2 and rng.random() < 0.3:
+            centres[1] = centres[0]
+        if k > 3 and rng.random() < 0.3:
+            radii[2] = radii[3] = 1.0
+            centres[3] = centres[2] + [2.0, 0.0]
+        start, target = rng.uniform(-1, 11, 2), rng.uniform(-1, 11, 2)
+        if rng.random() < 0.05:
+            target = start.copy()
+        expected = shortest_path(start, target, centres, radii).length
+        obstacles = np.concatenate([centres, radii[:, None]], axis=1)[None]
+        got = lengths(start[None], target[None], obstacles, np.ones((1, k), bool), np.zeros(1))[0]
+        assert got == pytest.approx(expected, rel=1e-12) or (math.isinf(got) and math.isinf(expected))
+        kinds.add("impassable" if math.isinf(expected) else "straight" if expected == np.linalg.norm(target - start)
+                  else "around")
+    assert kinds == {"impassable", "straight", "around"}
