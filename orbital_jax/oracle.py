@@ -248,7 +248,8 @@ def _free_arcs(node_circle, node_angle, centres, radii, tol):
 
     half, middle = _covered_arcs(centres, radii)
     half, middle = half[circle], middle[circle]  # (A, K)
-    angular_tol = (tol / radii[circle])[:, None]
+    with np.errstate(divide="ignore"):  # a circle of radius 0 (a point): any angle is within tolerance
+        angular_tol = (tol / radii[circle])[:, None]
     start = (middle - half - angle[:, None]) % TWO_PI  # where the covered arc begins, seen from u
     covered = (half > angular_tol) & ((start < span[:, None] - angular_tol)
                                       | (start + 2.0 * half > TWO_PI + angular_tol))
