@@ -34,6 +34,7 @@ import numpy as np
 from .oracle import RELATIVE_TOLERANCE, TWO_PI
 
 _jit = nb.njit(cache=True, error_model="numpy")
+INSERTION_SORT_MAX = 64  # departures `_order` sorts by insertion; more by np.argsort
 
 
 @_jit
@@ -311,9 +312,6 @@ def _order(i, tx, ty, cx, cy, rad, beyond, order, bound):
             order[b], bound[b] = order[b - 1], bound[b - 1]
             b -= 1
         order[b], bound[b] = j, key
-
-
-INSERTION_SORT_MAX = 64  # departures `_order` sorts by insertion; more by np.argsort
 
 
 @_jit
