@@ -113,15 +113,23 @@ _CANDIDATES = 8  # candidate draws per slot for rejection sampling
 def _clear_of_ends(centres, radii, params: Params, f: Family):
     """Candidates whose circle of influence leaves the start and the target outside (with 5 cm to spare)."""
     r_infl = params.robot_radius + radii + params.margin + 0.05
-    ends = jnp.array([f.start, f.target])
-    gaps = jnp.linalg.norm(centres[:, None, :] - ends[None], axis=-1)
-    return jnp.all(gaps > r_infl[:, None], axis=-1)
+    clear = jnp.ones(radii.shape, bool)
+    for end_x, end_y in (f.start, f.target):
+        # By coordinates: XLA's CPU code for a norm over a last axis of 2 took 60 % of a paper world's
+        # generation; this is the same sum of two squares, so the same worlds.
+        dx, dy = centres[:, 0] - end_x, centres[:, 1] - end_y
+        clear &= jnp.sqrt(dx * dx + dy * dy) > r_infl
+    return clear
 
 
 def _first_accepted(accepted, centres, radii, n):
-    """The first `n` accepted candidates as (n, 3) slots and their validity."""
-    order = jnp.argsort(~accepted, stable=True)[:n]
-    obstacles = jnp.concatenate([centres, radii[:, None]], axis=-1)[order]
+    """The first `n` accepted candidates as (n, 3) slots and their validity. The candidates are put
+    accepted first, each part in draw order (the stable argsort of ~accepted), by scattering them to
+    their running counts: XLA's CPU sort took half a paper world's generation."""
+    m = accepted.shape[0]
+    place = jnp.where(accepted, jnp.cumsum(accepted) - 1, jnp.sum(accepted) + jnp.cumsum(~accepted) - 1)
+    order = jnp.zeros(m, jnp.int32).at[place].set(jnp.arange(m, dtype=jnp.int32), unique_indices=True)[:n]
+    obstacles = jnp.stack([centres[order, 0], centres[order, 1], radii[order]], axis=-1)
     return obstacles, accepted[order]
 
 

@@ -41,6 +41,29 @@ def test_no_two_circles_of_influence_overlap_more_than_the_bound(max_overlap):
         assert np.all(gap[batch.valid] > 0)
 
 
+@pytest.mark.parametrize("accept", [0.02, 0.5, 0.98])
+def test_the_generator_keeps_the_first_accepted_candidates_clear_of_the_ends(accept):
+    """The generator's pieces against their plain definitions: the slots are the stable argsort of
+    ~accepted (accepted candidates first, in draw order; when too few are, the first rejected ones after
+    them), and clear of the ends means both Euclidean gaps exceed the circle of influence + 5 cm."""
+    rng = np.random.default_rng(3)
+    f = worlds.make_family("paper")
+    for _ in range(20):
+        m, n = 48, 12
+        accepted = rng.random(m) < accept
+        centres = rng.uniform(10.0, 26.0, (m, 2)).astype(np.float32)
+        radii = rng.uniform(0.3, 0.8, m).astype(np.float32)
+        slots, valid = jax.jit(worlds._first_accepted, static_argnums=3)(accepted, centres, radii, n)
+        order = np.argsort(~accepted, kind="stable")[:n]
+        np.testing.assert_array_equal(slots, np.concatenate([centres, radii[:, None]], axis=1)[order])
+        np.testing.assert_array_equal(valid, accepted[order])
+        centres[:4] = np.array([f.start, f.target, f.start, f.target]) + 0.5  # some inside, near an end
+        r_infl = PARAMS.robot_radius + radii + PARAMS.margin + 0.05
+        gaps = np.linalg.norm(centres[:, None] - np.array([f.start, f.target])[None], axis=-1)
+        np.testing.assert_array_equal(worlds._clear_of_ends(centres, radii, PARAMS, f),
+                                      np.all(gaps > r_infl[:, None], axis=1))
+
+
 def test_a_looser_bound_lets_more_obstacles_in():
     counts = [_numpy(worlds.generate(0, np.arange(64), worlds.make_family("paper", max_overlap=m))).valid.sum()
               for m in (0.0, 0.5, 1.0, math.inf)]
