@@ -196,19 +196,13 @@ def fingerprint(plan: Plan, options: Options, processes: int | None = None) -> d
             "world_ids": hashlib.sha256(np.asarray(plan.world_ids, np.int64).tobytes()).hexdigest()}
 
 
-def _oracle(plan: Plan, indices: np.ndarray, g: int, chunk: int, rows: int) -> dict:
-    """Whether each world of group g has a collision-free path for its robot, and its length (orbital_jax.
-    oracle, exact), as `rows` equal rows (one per configuration of the group)."""
+def _oracle(batch: World, robot_radius: float, rows: int) -> dict:
+    """Whether each world of `batch` has a collision-free path for a robot of `robot_radius`, and its
+    length (orbital_jax.oracle, exact), as `rows` equal rows (one per configuration of its group)."""
     from .oracle import shortest_paths
 
-    robot = float(plan.group_params(g).robot_radius)
-    passable, length = [], []
-    for first in range(0, len(indices), chunk):
-        ok, ell = shortest_paths(plan.world_chunk(indices[first:first + chunk], g), robot)
-        passable.append(ok)
-        length.append(ell)
-    return {"passable": np.tile(np.concatenate(passable), (rows, 1)),
-            "shortest_path": np.tile(np.concatenate(length), (rows, 1))}
+    passable, length = shortest_paths(batch, robot_radius)
+    return {"passable": np.tile(passable, (rows, 1)), "shortest_path": np.tile(length, (rows, 1))}
 
 
 def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, progress: bool, load: dict,
@@ -219,7 +213,7 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
     saved there as they finish. The results in configuration order, (configs, worlds of the blocks)."""
     from tqdm.auto import tqdm
 
-    from .survey import run
+    from .survey import run, slicer
 
     width = sum(len(block) for block in blocks)
     table, resumed, chunks = {}, 0, 0
@@ -232,13 +226,15 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
                 stored = checkpoint.load(g, int(piece[0]), len(piece))
                 if stored is None:
                     stats = {}
-                    part = run(lambda idx, g=g, piece=piece: plan.world_chunk(piece[idx], g), len(piece),
+                    # built once, for the run and for the oracle (the oracle used to build them again)
+                    batch = jax.tree.map(np.asarray, plan.world_chunk(piece, g))
+                    part = run(slicer(batch), len(piece),
                                [plan.configs[c] for c in members], plan.num_steps, chunk=options.chunk,
                                dtype=options.dtype, progress=False, slots=options.slots,
                                min_slots=options.min_slots, devices=options.devices, stats=stats,
                                lists=plan.list_capacities(g, options.lists))
                     if options.oracle:
-                        part |= _oracle(plan, piece, g, options.chunk, len(members))
+                        part |= _oracle(batch, float(plan.group_params(g).robot_radius), len(members))
                     load["compile_s"] = load.get("compile_s", 0.0) + stats.pop("compile_s", 0.0)
                     checkpoint.save(g, int(piece[0]), len(piece), part, stats)
                 else:
