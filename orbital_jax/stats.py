@@ -4,11 +4,13 @@ bootstrap interval, and the failure types."""
 from __future__ import annotations
 
 import math
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 
 OSCILLATION_SWITCHES = 20  # a timed-out run with at least this many controller switches is "oscillating"
-BOOTSTRAP_ELEMENTS = 1 << 22  # indices drawn per batch of bootstrap resamples (64 MB with the gathered gains)
+BOOTSTRAP_ELEMENTS = 1 << 18  # indices drawn per batch of bootstrap resamples (2 MB: gathered in a core's cache)
+BOOTSTRAP_THREADS = 2  # threads gathering the batches while one draws them (NumPy releases the GIL in both)
 
 
 def failure_type(reached: bool, collided: bool, switches: int) -> str | None:
@@ -82,15 +84,22 @@ def paired_gain(t_orbital: np.ndarray, t_reactive: np.ndarray, both: np.ndarray,
                 "gain_of_means_ci95": None, "orbital_faster": None}
     rng = np.random.default_rng(seed)
     # Resamples drawn in batches of about BOOTSTRAP_ELEMENTS indices: all at once would take 16 bytes ×
-    # resamples × paired worlds (18 GB for the ~580 000 of a 10^6-world survey). The batches draw the
-    # same random stream as one call would, so the interval does not depend on the batch size.
+    # resamples × paired worlds (18 GB for the ~580 000 of a 10^6-world survey). The batches are drawn in
+    # order from the one stream, as one call would draw them, so the interval depends neither on the batch
+    # size nor on the threads that average them (at most 2 × BOOTSTRAP_THREADS batches held at a time).
     batch = max(1, min(resamples, BOOTSTRAP_ELEMENTS // gain.size))
-    means, ratios = [], []
-    for done in range(0, resamples, batch):
-        picks = rng.integers(0, gain.size, (min(batch, resamples - done), gain.size))
-        means.append(gain[picks].mean(axis=1))
-        ratios.append(1.0 - t_o[picks].mean(axis=1) / t_r[picks].mean(axis=1))
-    means, ratios = np.concatenate(means), np.concatenate(ratios)
+
+    def averaged(picks):
+        return gain[picks].mean(axis=1), 1.0 - t_o[picks].mean(axis=1) / t_r[picks].mean(axis=1)
+
+    done, pending = [], []
+    with ThreadPoolExecutor(BOOTSTRAP_THREADS) as pool:
+        for first in range(0, resamples, batch):
+            if len(pending) == 2 * BOOTSTRAP_THREADS:
+                done.append(pending.pop(0).result())
+            pending.append(pool.submit(averaged, rng.integers(0, gain.size, (min(batch, resamples - first), gain.size))))
+        done += [future.result() for future in pending]
+    means, ratios = (np.concatenate(column) for column in zip(*done))
     return {
         "worlds_both_reached": int(gain.size),
         "mean_gain": float(gain.mean()),
