@@ -200,21 +200,23 @@ def _columns(results: dict) -> tuple[str, ...]:
 
 
 def config_rows(config: Config, c: int, results: dict, world_ids: np.ndarray):
-    """The runs.csv rows of configuration c (`config`) on the worlds of the results' columns (their ids
-    `world_ids`), formatted column-wise in blocks: bounded memory, a million-world table in seconds."""
+    """runs.csv's rows of configuration c (`config`) on the worlds of the results' columns (their ids
+    `world_ids`), as text blocks of up to 65 536 rows formatted column-wise: bounded memory, a
+    million-world table in seconds. No cell needs CSV quoting (numbers, empty cells, mode names), so a row
+    is its cells joined by commas, as csv.writer writes it, at half its cost."""
     names = _columns(results)
-    fixed = [config.mode, *(f"{v:.10g}" for _, v in config.sweep)]
+    fixed = ",".join([config.mode, *(f"{v:.10g}" for _, v in config.sweep)])
     ids = [str(int(w)) for w in np.asarray(world_ids).tolist()]
     for start in range(0, len(ids), 65536):
         part = slice(start, start + 65536)
-        columns = [_cells(n, np.asarray(results[n][c][part])) for n in names]
-        for i, world in enumerate(ids[part]):
-            yield [world, *fixed, *(col[i] for col in columns)]
+        columns = [ids[part], [fixed] * len(ids[part])] + [_cells(n, np.asarray(results[n][c][part])) for n in names]
+        yield "".join(",".join(row) + "\n" for row in zip(*columns))
 
 
 def runs_rows(configs: Sequence[Config], results: dict, world_ids: np.ndarray):
-    """The header, then the rows of runs.csv: one row per world × configuration (a generator, so that a
-    million-world table is written without holding its text in memory)."""
+    """The header (a row of cells), then the rows of runs.csv as text blocks (`config_rows`): one row per
+    world × configuration (a generator, so that a million-world table is written without holding its text
+    in memory)."""
     yield runs_header(configs, results)
     for c, config in enumerate(configs):
         yield from config_rows(config, c, results, world_ids)
