@@ -182,7 +182,8 @@ def main(argv=None) -> int:
         # NumPy runs on one core: the same comparison core for core
         "ratio_jax_numpy_one_core": one_core["rate"] / rows[1]["rate"] if one_core else None,
     }
-    print(bench.table(rows, ["engine", "worlds", "compile_s", "wall_s", "rate", "live_fraction", "peak_rss_mb"]))
+    print(bench.table(rows, ["engine", "worlds", "compile_s", "wall_s", "rate", "cpu_rate", "live_fraction",
+                             "peak_rss_mb"]))
     if one_core:
         print(f"JAX / NumPy on one core each: {report['ratio_jax_numpy_one_core']:.1f}x")
     print(f"JAX / NumPy: {report['ratio_jax_numpy']:.1f}x   JAX / reference: {report['ratio_jax_reference']:.0f}x"
@@ -210,7 +211,7 @@ def main(argv=None) -> int:
         print(f"the whole command, marginal rate between {command_sizes[0]} and {command_sizes[1]} worlds, "
               f"beside the best loop ({best_row['engine']}, {best:.3g} live world-steps/s) and that loop timed "
               f"again just before each row (loop_beside):")
-        report["command"] = bench.command_table(command_sizes, cores, args.repeat, best, loop)
+        report["command"] = bench.command_table(command_sizes, cores, args.repeat, best_row, loop)
     if args.out:
         from orbital_jax.report import write_atomic
 

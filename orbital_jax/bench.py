@@ -95,16 +95,20 @@ def bench_jax(make, num_worlds, configs, num_steps, devices, slots, min_slots, c
     survey.run(make, num_worlds, configs, num_steps, **kw)
     first = time.perf_counter() - started
 
+    cpus = []
+
     def run():
-        stats = {}
+        stats, cpu = {}, time.process_time()
         survey.run(make, num_worlds, configs, num_steps, stats=stats, **kw)
+        cpus.append(time.process_time() - cpu)  # every thread of this process
         return stats
 
     stats, wall, walls = timed(run, repeat)
     return {"engine": f"jax x{devices} device(s)", "worlds": num_worlds, "devices": devices, "slots": slots,
             "min_slots": min_slots,
             "compile_s": first - walls[0], "wall_s": wall, "wall_runs": walls, "live_steps": stats["live_steps"],
-            "live_fraction": stats["live_steps"] / stats["slot_steps"], "rate": stats["live_steps"] / wall}
+            "live_fraction": stats["live_steps"] / stats["slot_steps"], "rate": stats["live_steps"] / wall,
+            "cpu_runs": cpus, "cpu_rate": stats["live_steps"] / min(cpus)}
 
 
 def process_child(args) -> None:
@@ -155,11 +159,13 @@ def bench_processes(args, count: int) -> dict:
             c.wait()
     rows = [r for r in rows if "wall_runs" in r]
     walls = [max(r["wall_runs"][i] for r in rows) for i in range(args.repeat)]
+    cpus = [sum(r["cpu_runs"][i] for r in rows) for i in range(args.repeat)]
     live, slot_steps = sum(r["live_steps"] for r in rows), sum(r["live_steps"] / r["live_fraction"] for r in rows)
     return {"engine": f"jax x{len(cores)} pinned process(es)", "worlds": args.worlds, "processes": len(cores),
             "slots": args.slots, "min_slots": args.min_slots, "compile_s": max(r["compile_s"] for r in rows),
             "wall_s": min(walls), "wall_runs": walls, "live_steps": live, "live_fraction": live / slot_steps,
-            "rate": live / min(walls), "peak_rss_mb": max(r["peak_rss_mb"] for r in rows)}
+            "rate": live / min(walls), "cpu_runs": cpus, "cpu_rate": live / min(cpus),
+            "peak_rss_mb": max(r["peak_rss_mb"] for r in rows)}
 
 
 def scaling_child(num_worlds: int, modes, slots, min_slots, chunk) -> dict:
@@ -184,9 +190,12 @@ def bench_command(sizes: list[int], flags: list[str], repeat: int = 1) -> dict:
     """The whole `orbital-survey` command (both default modes, paper worlds), at each of `sizes` worlds
     in a fresh process, timed from start to exit; and its marginal rate between the smallest and largest
     size: (live world-steps at the largest − at the smallest) / (wall at the largest − at the smallest),
-    what each further world costs, start-up and compilation cancelling out. The programs are loaded from
-    a private persistent cache, warmed by a first untimed run, as a user's second run loads them."""
+    what each further world costs, start-up and compilation cancelling out; and the same with the CPU
+    seconds of the command and its processes (`marginal_cpu_rate`), which a neighbour on a shared machine
+    disturbs less than the wall. The programs are loaded from a private persistent cache, warmed by a first
+    untimed run, as a user's second run loads them."""
     import csv
+    import resource
     import shutil
     import tempfile
 
@@ -194,17 +203,21 @@ def bench_command(sizes: list[int], flags: list[str], repeat: int = 1) -> dict:
     env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
     env["ORBITAL_JAX_COMPILE_CACHE"] = cache
 
-    def once(worlds: int) -> tuple[float, int]:
+    def cpu_of_children() -> float:  # user + system seconds of the ended children and their own children
+        usage = resource.getrusage(resource.RUSAGE_CHILDREN)
+        return usage.ru_utime + usage.ru_stime
+
+    def once(worlds: int) -> tuple[float, float, int]:
         out = tempfile.mkdtemp(prefix="orbital-bench-survey-")
         try:
-            started = time.perf_counter()
+            started, cpu = time.perf_counter(), cpu_of_children()
             done = subprocess.run([sys.executable, "-m", "experiments.survey", "--worlds", str(worlds), "--out", out,
                                    "--no-progress", *flags], env=env, capture_output=True, text=True)
-            wall = time.perf_counter() - started
+            wall, cpu = time.perf_counter() - started, cpu_of_children() - cpu
             if done.returncode:
                 raise RuntimeError(f"orbital-survey {' '.join(flags)} failed: {done.stderr.strip()[-300:]}")
             with open(os.path.join(out, "runs.csv"), newline="") as handle:
-                return wall, sum(int(row["steps"]) for row in csv.DictReader(handle))
+                return wall, cpu, sum(int(row["steps"]) for row in csv.DictReader(handle))
         finally:
             shutil.rmtree(out, ignore_errors=True)
 
@@ -213,14 +226,16 @@ def bench_command(sizes: list[int], flags: list[str], repeat: int = 1) -> dict:
         rows = []
         for n in sizes:
             runs = [once(n) for _ in range(repeat)]
-            rows.append({"worlds": n, "wall_s": min(w for w, _ in runs), "wall_runs": [w for w, _ in runs],
-                         "live_steps": runs[0][1]})
+            rows.append({"worlds": n, "wall_s": min(w for w, _, _ in runs), "wall_runs": [w for w, _, _ in runs],
+                         "cpu_s": min(c for _, c, _ in runs), "cpu_runs": [c for _, c, _ in runs],
+                         "live_steps": runs[0][2]})
     finally:
         shutil.rmtree(cache, ignore_errors=True)
     small, large = rows[0], rows[-1]
-    rate = (large["live_steps"] - small["live_steps"]) / max(large["wall_s"] - small["wall_s"], 1e-9)
+    steps = large["live_steps"] - small["live_steps"]
     return {"engine": " ".join(["orbital-survey", *flags]), "flags": flags, "sizes": rows,
-            "marginal_rate": rate}
+            "marginal_rate": steps / max(large["wall_s"] - small["wall_s"], 1e-9),
+            "marginal_cpu_rate": steps / max(large["cpu_s"] - small["cpu_s"], 1e-9)}
 
 
 def table(rows, keys, width: int = 14) -> str:
@@ -277,26 +292,29 @@ def scaling_table(sizes: list[int], modes: str, slots: int, min_slots: int, chun
     return rows
 
 
-def command_table(sizes: list[int], cores: int, repeat: int, best_loop: float, loop) -> list[dict]:
+def command_table(sizes: list[int], cores: int, repeat: int, best_loop: dict, loop) -> list[dict]:
     """`bench_command` in the command's default layout, in one process and in one per core, each with
-    and without the shortest-path oracle, with its share of `best_loop` (live world-steps/s) and of the
-    best loop layout timed again just before it (`loop()`, its rate): this machine's speed drifts by
-    tens of percent within minutes, so each row is also compared with a loop of its own minute."""
+    and without the shortest-path oracle, with its share of the `best_loop` row's rate (live
+    world-steps/s) and of the best loop layout timed again just before it (`loop()`, its rate): this
+    machine's speed drifts by tens of percent within minutes, so each row is also compared with a loop of
+    its own minute; and its CPU rate's share of the best loop's (live world-steps per CPU second)."""
     layouts = [[], ["--processes", "1"]] + ([["--processes", str(cores)]] if cores > 1 else [])
     rows = []
     for oracle in ([], ["--no-oracle"]):
         for layout in layouts:
             beside = loop()
             row = bench_command(sizes, layout + oracle, repeat)
-            row.update(share_of_best_loop=row["marginal_rate"] / best_loop, loop_beside=beside,
-                       share_of_loop_beside=row["marginal_rate"] / beside)
+            row.update(share_of_best_loop=row["marginal_rate"] / best_loop["rate"], loop_beside=beside,
+                       share_of_loop_beside=row["marginal_rate"] / beside,
+                       cpu_share_of_best_loop=row["marginal_cpu_rate"] / best_loop["cpu_rate"])
             rows.append(row)
             lines = table(rows[-1:], COMMAND_COLUMNS, width=42).splitlines()
             print("\n".join(lines if len(rows) == 1 else lines[1:]), flush=True)  # the header once
     return rows
 
 
-COMMAND_COLUMNS = ["engine", "marginal_rate", "share_of_best_loop", "loop_beside", "share_of_loop_beside"]
+COMMAND_COLUMNS = ["engine", "marginal_rate", "share_of_best_loop", "loop_beside", "share_of_loop_beside",
+                   "cpu_share_of_best_loop"]
 
 
 def obstacle_child(obstacles: int, lists: str, num_worlds: int, slots: int, min_slots: int, chunk: int) -> dict:

@@ -26,6 +26,9 @@ def test_bench_reports_every_engine_and_the_scaling_table(tmp_path, capsys):
         assert len(row["wall_runs"]) == 2 and row["wall_s"] == min(row["wall_runs"])
     jax_rows = [r for r in report["rows"] if r["engine"].startswith("jax")]
     assert all(0 < r["live_fraction"] <= 1 and "compile_s" in r for r in jax_rows)
+    for r in jax_rows:  # CPU seconds of every thread (and pinned process) of each timed run
+        assert len(r["cpu_runs"]) == 2 and all(c > 0 for c in r["cpu_runs"])
+        assert r["cpu_rate"] == r["live_steps"] / min(r["cpu_runs"])
     assert report["ratio_jax_numpy"] > 0 and report["ratio_jax_reference"] > 0
     if os.cpu_count() > 1 and len(os.sched_getaffinity(0)) > 1:  # pinned processes, each on its share
         pinned = [r for r in jax_rows if "pinned" in r["engine"]]
@@ -49,6 +52,10 @@ def test_the_command_rate_is_the_marginal_rate_of_whole_commands():
     assert all(len(r["wall_runs"]) == 1 and r["wall_s"] > 0 for r in row["sizes"])
     spent = max(large["wall_s"] - small["wall_s"], 1e-9)
     assert row["marginal_rate"] == (large["live_steps"] - small["live_steps"]) / spent
+    # the CPU seconds of the whole process tree: more than the wall's start-up of one process alone
+    assert all(r["cpu_s"] == min(r["cpu_runs"]) and r["cpu_s"] > 0.5 for r in row["sizes"])
+    assert row["marginal_cpu_rate"] == (large["live_steps"] - small["live_steps"]) / max(
+        large["cpu_s"] - small["cpu_s"], 1e-9)
     assert row["engine"] == "orbital-survey --no-oracle --processes 1 --modes orbital --chunk 8"
 
 
