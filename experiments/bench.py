@@ -88,7 +88,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="also time the whole survey command at N1 and N2 worlds (a fresh process each), in "
                         "its default layout, in one process and in one per core, with and without the "
                         "shortest path oracle, and print its marginal rate beside the best loop's and beside "
-                        "that loop timed again just before each row (default none)")
+                        "that loop timed again just before each row, and its CPU rate (live steps per CPU "
+                        "second of its processes) beside the best loop's (default none)")
     p.add_argument("--obstacle-table", default="", metavar="N1,N2,...",
                    help="also time the paper survey at each obstacle count at the paper's density (side 16 √(N/25) "
                         "m, the first 200 s of each run), without and with candidate lists, each in a fresh "
@@ -210,7 +211,8 @@ def main(argv=None) -> int:
                                            args.slots, args.min_slots, args.chunk, args.repeat)["rate"]
         print(f"the whole command, marginal rate between {command_sizes[0]} and {command_sizes[1]} worlds, "
               f"beside the best loop ({best_row['engine']}, {best:.3g} live world-steps/s) and that loop timed "
-              f"again just before each row (loop_beside):")
+              f"again just before each row (loop_beside); the CPU seconds beside the best loop's "
+              f"({best_row['cpu_rate']:.3g} live world-steps per CPU second):")
         report["command"] = bench.command_table(command_sizes, cores, args.repeat, best_row, loop)
     if args.out:
         from orbital_jax.report import write_atomic
