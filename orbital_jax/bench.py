@@ -188,7 +188,8 @@ def scaling_child(num_worlds: int, modes, slots, min_slots, chunk) -> dict:
 
 def bench_command(sizes: list[int], flags: list[str], repeat: int = 1) -> dict:
     """The whole `orbital-survey` command (both default modes, paper worlds), at each of `sizes` worlds
-    in a fresh process, timed from start to exit; and its marginal rate between the smallest and largest
+    in a fresh process, timed from start to exit (the best of `repeat` runs, the sizes taking turns); and
+    its marginal rate between the smallest and largest
     size: (live world-steps at the largest − at the smallest) / (wall at the largest − at the smallest),
     what each further world costs, start-up and compilation cancelling out; and the same with the CPU
     seconds of the command and its processes (`marginal_cpu_rate`), which a neighbour on a shared machine
@@ -223,12 +224,13 @@ def bench_command(sizes: list[int], flags: list[str], repeat: int = 1) -> dict:
 
     try:
         once(sizes[0])  # compiles into the cache
-        rows = []
-        for n in sizes:
-            runs = [once(n) for _ in range(repeat)]
-            rows.append({"worlds": n, "wall_s": min(w for w, _, _ in runs), "wall_runs": [w for w, _, _ in runs],
-                         "cpu_s": min(c for _, c, _ in runs), "cpu_runs": [c for _, c, _ in runs],
-                         "live_steps": runs[0][2]})
+        runs = [[] for _ in sizes]
+        for _ in range(repeat):  # the sizes in turn: a drift of the machine's speed falls on each alike
+            for done, n in zip(runs, sizes):
+                done.append(once(n))
+        rows = [{"worlds": n, "wall_s": min(w for w, _, _ in done), "wall_runs": [w for w, _, _ in done],
+                 "cpu_s": min(c for _, c, _ in done), "cpu_runs": [c for _, c, _ in done], "live_steps": done[0][2]}
+                for n, done in zip(sizes, runs)]
     finally:
         shutil.rmtree(cache, ignore_errors=True)
     small, large = rows[0], rows[-1]
