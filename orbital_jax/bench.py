@@ -189,12 +189,12 @@ def scaling_child(num_worlds: int, modes, slots, min_slots, chunk) -> dict:
 def bench_command(sizes: list[int], flags: list[str], repeat: int = 1) -> dict:
     """The whole `orbital-survey` command (both default modes, paper worlds), at each of `sizes` worlds
     in a fresh process, timed from start to exit (the best of `repeat` runs, the sizes taking turns); and
-    its marginal rate between the smallest and largest
-    size: (live world-steps at the largest − at the smallest) / (wall at the largest − at the smallest),
-    what each further world costs, start-up and compilation cancelling out; and the same with the CPU
-    seconds of the command and its processes (`marginal_cpu_rate`), which a neighbour on a shared machine
-    disturbs less than the wall. The programs are loaded from a private persistent cache, warmed by a first
-    untimed run, as a user's second run loads them."""
+    its marginal rate between the smallest and largest size: (live world-steps at the largest − at the
+    smallest) / (wall at the largest − at the smallest), what each further world costs, start-up and
+    compilation cancelling out; and the same with the CPU seconds of the command and its processes
+    (`marginal_cpu_rate`), which a neighbour on a shared machine disturbs less than the wall. The
+    programs are loaded from a private persistent cache, warmed by an untimed run of each size, as a
+    user's second run loads them."""
     import csv
     import resource
     import shutil
@@ -223,7 +223,8 @@ def bench_command(sizes: list[int], flags: list[str], repeat: int = 1) -> dict:
             shutil.rmtree(out, ignore_errors=True)
 
     try:
-        once(sizes[0])  # compiles into the cache
+        for n in sizes:  # compiles into the cache what each size's layout runs (the default's differ)
+            once(n)
         runs = [[] for _ in sizes]
         for _ in range(repeat):  # the sizes in turn: a drift of the machine's speed falls on each alike
             for done, n in zip(runs, sizes):
