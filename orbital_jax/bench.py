@@ -45,14 +45,16 @@ def setup(modes):
 
 
 def timed(run, repeat):
-    """(result of the last call, best and all wall times of `repeat` calls of `run`). The best time is
-    the one reported: on a shared machine the others measure the neighbours as well."""
-    walls = []
+    """(result of the last call, best and all wall times, and all CPU times (every thread of this
+    process) of `repeat` calls of `run`). The best time is the one reported: on a shared machine the
+    others measure the neighbours as well."""
+    walls, cpus = [], []
     for _ in range(repeat):
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.process_time()
         result = run()
         walls.append(time.perf_counter() - started)
-    return result, min(walls), walls
+        cpus.append(time.process_time() - cpu)
+    return result, min(walls), walls, cpus
 
 
 def bench_reference(batch, configs, count, repeat=1):
@@ -66,7 +68,7 @@ def bench_reference(batch, configs, count, repeat=1):
                 live += reference.rollout(world_of(batch, i), config.params).steps
         return live
 
-    live, wall, walls = timed(run, repeat)
+    live, wall, walls, _ = timed(run, repeat)
     return {"engine": "reference", "worlds": count, "wall_s": wall, "wall_runs": walls, "live_steps": live,
             "rate": live / wall}
 
@@ -82,7 +84,7 @@ def bench_numpy(batch, configs, num_steps, repeat=1):
             computed += stats["steps"] * batch.start.shape[0]
         return live, computed
 
-    (live, computed), wall, walls = timed(run, repeat)
+    (live, computed), wall, walls, _ = timed(run, repeat)
     return {"engine": "numpy", "worlds": int(batch.start.shape[0]), "wall_s": wall, "wall_runs": walls,
             "live_steps": live, "live_fraction": live / computed, "rate": live / wall}
 
@@ -95,15 +97,12 @@ def bench_jax(make, num_worlds, configs, num_steps, devices, slots, min_slots, c
     survey.run(make, num_worlds, configs, num_steps, **kw)
     first = time.perf_counter() - started
 
-    cpus = []
-
     def run():
-        stats, cpu = {}, time.process_time()
+        stats = {}
         survey.run(make, num_worlds, configs, num_steps, stats=stats, **kw)
-        cpus.append(time.process_time() - cpu)  # every thread of this process
         return stats
 
-    stats, wall, walls = timed(run, repeat)
+    stats, wall, walls, cpus = timed(run, repeat)
     return {"engine": f"jax x{devices} device(s)", "worlds": num_worlds, "devices": devices, "slots": slots,
             "min_slots": min_slots,
             "compile_s": first - walls[0], "wall_s": wall, "wall_runs": walls, "live_steps": stats["live_steps"],
