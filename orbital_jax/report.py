@@ -209,7 +209,8 @@ def config_rows(config: Config, c: int, results: dict, world_ids: np.ndarray):
     ids = [str(int(w)) for w in np.asarray(world_ids).tolist()]
     for start in range(0, len(ids), 65536):
         part = slice(start, start + 65536)
-        columns = [ids[part], [fixed] * len(ids[part])] + [_cells(n, np.asarray(results[n][c][part])) for n in names]
+        worlds = ids[part]
+        columns = [worlds, [fixed] * len(worlds)] + [_cells(n, np.asarray(results[n][c][part])) for n in names]
         yield "".join(",".join(row) + "\n" for row in zip(*columns))
 
 
