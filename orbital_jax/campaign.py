@@ -159,7 +159,7 @@ def end_warnings(plan: Plan, oracle: bool = False) -> list[str]:
             slots = max(family.slots for family in plan.families)
         if slots > ORACLE_NOTICE:
             lines.append(f"{slots} obstacles: the shortest-path oracle (passable, shortest_path, SPL) may cost more "
-                         "than the runs at this size (about 0.1 s per world at 1000 obstacles); --no-oracle skips "
+                         "than the runs at this size (about 0.09 s per world at 1000 obstacles); --no-oracle skips "
                          "it (docs/reference.md)")
     if not plan.worlds_file:
         for group, family in zip(plan.groups, plan.families):

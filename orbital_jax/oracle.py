@@ -29,8 +29,8 @@ generated with (they keep both outside every circle of influence, larger than th
 larger `robot_radius` can.
 
 `shortest_paths` gives the batch's passability and lengths, computed by `tangent_search` (the same
-graph searched lazily, compiled with Numba: about 75 µs per 25-obstacle `paper` world, 12 ms at 400
-obstacles and 0.12 s at 1000, on one CPU core); `shortest_path` builds one world's whole graph here in NumPy and
+graph searched lazily, compiled with Numba: about 35 µs per 25-obstacle `paper` world, 7 ms at 400
+obstacles and 0.09 s at 1000, on one CPU core); `shortest_path` builds one world's whole graph here in NumPy and
 returns the path itself. It is the plain reference the batch search is tested against (tests/
 test_oracle.py), and costs about 1.6 ms per `paper` world, most of it building and testing the
 candidate edges (A* visits few nodes).

@@ -53,10 +53,10 @@ def start_distributed(coordinator: str | None, num_processes: int, process_id: i
 
 # The default layout (`orbital-survey --processes`, docs/benchmarks.md "The whole command"): on 2 cores,
 # one pinned process per core saves about 55 µs per job (world × configuration) of the paper's modes,
-# and half the shortest-path oracle's 75 µs per world, against one process with a host device per core;
+# and half the shortest-path oracle's 35 µs per world, against one process with a host device per core;
 # it costs about 1.5 s more to start (each process starts JAX and loads its programs).
 PROCESS_SAVING_PER_JOB_S = 55e-6
-PROCESS_SAVING_PER_ORACLE_WORLD_S = 37e-6
+PROCESS_SAVING_PER_ORACLE_WORLD_S = 17e-6
 PROCESS_START_S = 1.5
 
 

@@ -2,7 +2,7 @@
 
 It computes the same length as `oracle.shortest_path` (the eager NumPy tangent graph, the plain
 reference it is tested against) with the same tolerance rules (oracle's docstring), but builds only the
-part of the graph that A* reaches: a 25-obstacle `paper` world costs about 75 µs instead of 1.6 ms.
+part of the graph that A* reaches: a 25-obstacle `paper` world costs about 35 µs instead of 1.6 ms.
 
 - A state is an arrival on circle i along a tangent, with its turning sense σ (+1 counter-clockwise):
   a shortest path wraps i in the sense it arrived with and leaves along a tangent of the same sense
@@ -58,29 +58,20 @@ def _blocked(px, py, qx, qy, cx, cy, reach2):
 
 
 @_jit
-def _covered_arcs(cx, cy, rad):
-    """For each circle, the arcs other discs cover (oracle._covered_arcs), as a CSR list: the entries
-    ptr[i]..ptr[i+1] of (middle angle, half-width)."""
+def _covered_arcs(i, cx, cy, rad, middle, half):
+    """The arcs of circle i that other discs cover (oracle._covered_arcs), as (middle angle, half-width)
+    in middle[i k:], half[i k:]; returns their count."""
     k = len(rad)
-    count = np.zeros(k + 1, np.int64)
-    for i in range(k):
-        for j in range(i + 1, k):
-            if _crossing(cx, cy, rad, i, j):
-                count[i + 1] += 1
-                count[j + 1] += 1
-    ptr = np.cumsum(count)
-    middle, half = np.empty(ptr[k]), np.empty(ptr[k])
-    fill = ptr[:k].copy()
-    for i in range(k):
-        for j in range(k):
-            if count[i + 1] and j != i and _crossing(cx, cy, rad, i, j):
-                dx, dy = cx[j] - cx[i], cy[j] - cy[i]
-                gap2 = dx * dx + dy * dy
-                cosine = (rad[i] * rad[i] + gap2 - rad[j] * rad[j]) / (2.0 * rad[i] * math.sqrt(gap2))
-                half[fill[i]] = math.acos(min(1.0, max(-1.0, cosine)))
-                middle[fill[i]] = math.atan2(dy, dx)
-                fill[i] += 1
-    return ptr, middle, half
+    n = i * k
+    for j in range(k):
+        if j != i and _crossing(cx, cy, rad, i, j):
+            dx, dy = cx[j] - cx[i], cy[j] - cy[i]
+            gap2 = dx * dx + dy * dy
+            cosine = (rad[i] * rad[i] + gap2 - rad[j] * rad[j]) / (2.0 * rad[i] * math.sqrt(gap2))
+            half[n] = math.acos(min(1.0, max(-1.0, cosine)))
+            middle[n] = math.atan2(dy, dx)
+            n += 1
+    return n - i * k
 
 
 @_jit
@@ -93,16 +84,29 @@ def _crossing(cx, cy, rad, i, j):
 
 
 @_jit
-def _arc_free(i, first, span, ptr, middle, half, angular_tol):
-    """Whether the counter-clockwise arc of circle i from angle `first` sweeping `span` is free of the
-    covered arcs (oracle._free_arcs' test)."""
-    for e in range(ptr[i], ptr[i + 1]):
+def _arc_free(i, first, span, arcs, middle, half, angular_tol):
+    """Whether the counter-clockwise arc of circle i from angle `first` sweeping `span` is free of its
+    `arcs`[i] covered arcs (`_covered_arcs`; oracle._free_arcs' test)."""
+    k = len(arcs)
+    for e in range(i * k, i * k + arcs[i]):
         if half[e] <= angular_tol:
             continue
-        start = (middle[e] - half[e] - first) % TWO_PI
+        start = _turn(middle[e] - half[e] - first)
         if start < span - angular_tol or start + 2.0 * half[e] > TWO_PI + angular_tol:
             return False
     return True
+
+
+@_jit
+def _turn(x):
+    """x % 2π for −4π ≤ x < 4π without a call to fmod (each step is exact, or rounds as % does)."""
+    if x < 0.0:
+        x += TWO_PI
+        if x < 0.0:
+            x += TWO_PI
+    elif x >= TWO_PI:
+        x -= TWO_PI
+    return x
 
 
 @_jit
@@ -110,8 +114,8 @@ def _sweep(theta_from, theta_to, sense):
     """The angle swept from theta_from to theta_to turning with `sense`, in [0, 2π), and where that arc
     starts counter-clockwise."""
     if sense > 0:
-        return (theta_to - theta_from) % TWO_PI, theta_from
-    return (theta_from - theta_to) % TWO_PI, theta_to
+        return _turn(theta_to - theta_from), theta_from
+    return _turn(theta_from - theta_to), theta_to
 
 
 @_jit
@@ -123,13 +127,6 @@ def _tangent(px, py, cx, cy, r, sign):
     a = min(1.0, r / d)
     b = sign * math.sqrt(max(0.0, 1.0 - a * a))
     return cx + r * (a * ux - b * uy) / d, cy + r * (b * ux + a * uy) / d
-
-
-@_jit
-def _grow(a, n):
-    bigger = np.empty(2 * len(a), a.dtype)
-    bigger[:n] = a[:n]
-    return bigger
 
 
 @_jit
@@ -165,61 +162,93 @@ def _drop_top(key, entry, n):
 
 
 @_jit
-def search(sx, sy, tx, ty, cx, cy, rad, tol):
+def search(sx, sy, tx, ty, cx, cy, rad, tol, room):
     """Length of the shortest path from (sx, sy) to (tx, ty) around the open discs (cx, cy, rad)
-    (neither end inside one, no disc inside another), inf if there is none."""
+    (neither end inside one, no disc inside another), inf if there is none. `room` (2,): the heap
+    entries and the expanded states to make room for at first; a search that runs out of either doubles
+    it (for the next worlds too), moves its arrays to the larger ones and goes on."""
     k = len(rad)
     reach2 = np.empty(k)
     for m in range(k):
         reach2[m] = max(rad[m] - tol, 0.0) ** 2
     if not _blocked(sx, sy, tx, ty, cx, cy, reach2):
         return _dist(sx, sy, tx, ty)
-    ptr, middle, half = _covered_arcs(cx, cy, rad)
     beyond = np.empty(k)  # |c_j − T| − r_j: no point of circle j is nearer the target
     for j in range(k):
         beyond[j] = max(_dist(cx[j], cy[j], tx, ty) - rad[j], 0.0)
-
-    # Each circle's departures in increasing lower bound (`_order`), once, at its first expansion:
-    # order[first[i]:first[i] + k] holds j (−1: the target) at bound[...] .
-    order, bound = np.empty(k * k, np.int64), np.empty(k * k)
-    first = np.full(k, -1, np.int64)
-    used = 0
-    # Expanded states (arrivals): circle, sense, angle, cost g, and the previous one of its slot
-    # (slot 2i: circle i counter-clockwise, 2i + 1 clockwise).
-    s_circle, s_sense = np.empty(16, np.int64), np.empty(16, np.int64)
-    s_theta, s_g, s_prev = np.empty(16), np.empty(16), np.empty(16, np.int64)
+    room[0] = max(room[0], 2 * k + 3)  # the start's tangents, and one cursor's entries
+    entry_f, entry_i = np.empty((6, room[0])), np.empty((4, room[0]), np.int64)
+    state_f, state_i = np.empty((2, room[1])), np.empty((3, room[1]), np.int64)
+    circle_i = np.full((2, k), -1, np.int64)
+    arc_f, order, bound = np.empty((2, k * k)), np.empty(k * k, np.int64), np.empty(k * k)
     slot_last = np.full(2 * k, -1, np.int64)
-    states = 0
+    closed = np.zeros(2 * k + 4 * k * k, np.bool_)
+    at = np.zeros(4, np.int64)
+    while True:
+        found = _a_star(sx, sy, tx, ty, cx, cy, rad, tol, reach2, beyond, entry_f, entry_i, state_f, state_i,
+                        circle_i, arc_f, order, bound, slot_last, closed, at)
+        if found >= 0.0:
+            return found
+        if found == -1.0:
+            room[0] *= 2
+            entry_f, entry_i = _wider(entry_f, room[0]), _wider(entry_i, room[0])
+        else:
+            room[1] *= 2
+            state_f, state_i = _wider(state_f, room[1]), _wider(state_i, room[1])
+
+
+@_jit
+def _wider(a, n):
+    """Rows of a copied into n columns."""
+    out = np.empty((a.shape[0], n), a.dtype)
+    out[:, :a.shape[1]] = a
+    return out
+
+
+@_jit
+def _a_star(sx, sy, tx, ty, cx, cy, rad, tol, reach2, beyond, entry_f, entry_i, state_f, state_i,
+            circle_i, arc_f, order, bound, slot_last, closed, at):
+    """`search`'s A*, all of it in the arrays it is handed, so that it stops when its heap entries or
+    states are full (returning −1 or −2 before it pops the next entry) and goes on from there in larger
+    ones. It returns the length otherwise. (Its arrays are never replaced inside the loop: Numba
+    reference-counts an array variable reassigned in a loop at every turn, which cost a third of the
+    search when the arrays grew in place.)"""
+    k = len(rad)
+    room, state_room = entry_f.shape[1], state_f.shape[1]
+    # Each circle's departures in increasing lower bound (`_order`) and the arcs other discs cover
+    # (`_covered_arcs`), once, at its first expansion: order[first[i]:first[i] + k] holds j (−1: the
+    # target) at bound[...]; arcs[i] of them in middle[i k:], half[i k:].
+    first, arcs, middle, half = circle_i[0], circle_i[1], arc_f[0], arc_f[1]
+    # Expanded states (arrivals): circle, sense, angle, cost g, and the previous one of its slot
+    # (slot 2i: circle i counter-clockwise, 2i + 1 clockwise; slot_last: its latest).
+    s_theta, s_g, s_circle, s_sense, s_prev = state_f[0], state_f[1], state_i[0], state_i[1], state_i[2]
     # Heap entries: an arrival (a tangent p–q reaching `node` on `circle` with `sense`, at cost g; node
     # −1: the target), or a cursor (node −2; `circle` holds its state, `sense` the position of that
-    # state's next departure in its circle's order).
-    n = 4 * k + 64
-    e_px, e_py, e_qx, e_qy, e_g = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    e_node, e_circle, e_sense = np.empty(n, np.int64), np.empty(n, np.int64), np.empty(n, np.int64)
-    heap_key, heap_entry = np.empty(n), np.empty(n, np.int64)
-    entries = 0
-    heap = 0
-    # Nodes: the start's tangent point 2j + (σ < 0); then 2k + 4 (i k + j) + 2 (inner) + (σ < 0).
-    closed = np.zeros(2 * k + 4 * k * k, np.bool_)
+    # state's next departure in its circle's order). The binary heap (key, entry) orders them.
+    e_px, e_py, e_qx, e_qy, e_g, heap_key = entry_f[0], entry_f[1], entry_f[2], entry_f[3], entry_f[4], entry_f[5]
+    e_node, e_circle, e_sense, heap_entry = entry_i[0], entry_i[1], entry_i[2], entry_i[3]
+    # Nodes (`closed` once popped): the start's tangent point 2j + (σ < 0); then
+    # 2k + 4 (i k + j) + 2 (inner) + (σ < 0).
     lines = np.empty((2, 7))  # the (at most 2) tangents of one departure: p, q, node, circle, sense
+    entries, heap, states, used = at[0], at[1], at[2], at[3]  # all 0 at the start
 
-    for j in range(2 * k):
-        qx, qy = _tangent(sx, sy, cx[j // 2], cy[j // 2], rad[j // 2], 1.0 - 2.0 * (j % 2))  # +: arrives CCW
-        e_px[entries], e_py[entries], e_qx[entries], e_qy[entries] = sx, sy, qx, qy
-        e_g[entries] = _dist(sx, sy, qx, qy)
-        e_node[entries], e_circle[entries], e_sense[entries] = j, j // 2, 1 - 2 * (j % 2)
-        _push(heap_key, heap_entry, heap, e_g[entries] + _dist(qx, qy, tx, ty), entries)
-        heap += 1
-        entries += 1
+    if entries == 0:
+        for j in range(2 * k):
+            qx, qy = _tangent(sx, sy, cx[j // 2], cy[j // 2], rad[j // 2], 1.0 - 2.0 * (j % 2))  # +: arrives CCW
+            e_px[entries], e_py[entries], e_qx[entries], e_qy[entries] = sx, sy, qx, qy
+            e_g[entries] = _dist(sx, sy, qx, qy)
+            e_node[entries], e_circle[entries], e_sense[entries] = j, j // 2, 1 - 2 * (j % 2)
+            _push(heap_key, heap_entry, heap, e_g[entries] + _dist(qx, qy, tx, ty), entries)
+            heap += 1
+            entries += 1
 
     while heap > 0:
+        if entries + 3 > room or states == state_room:  # a pop adds at most 3 entries and 1 state
+            at[0], at[1], at[2], at[3] = entries, heap, states, used
+            return -1.0 if entries + 3 > room else -2.0
         e = heap_entry[0]
         _drop_top(heap_key, heap_entry, heap)
         heap -= 1
-        while entries + 3 > len(e_g):
-            e_px, e_py, e_qx, e_qy = _grow(e_px, entries), _grow(e_py, entries), _grow(e_qx, entries), _grow(e_qy, entries)
-            e_g, e_node, e_circle = _grow(e_g, entries), _grow(e_node, entries), _grow(e_circle, entries)
-            e_sense, heap_key, heap_entry = _grow(e_sense, entries), _grow(heap_key, heap), _grow(heap_entry, heap)
         if e_node[e] == -2:  # a cursor: push its state's next departure, and move on
             st, pos = e_circle[e], e_sense[e]
             i, sense = s_circle[st], s_sense[st]
@@ -231,7 +260,7 @@ def search(sx, sy, tx, ty, cx, cy, rad, tol):
                     continue
                 theta = math.atan2(lines[a, 1] - cy[i], lines[a, 0] - cx[i])
                 span, start = _sweep(s_theta[st], theta, sense)
-                if not _arc_free(i, start, span, ptr, middle, half, tol / rad[i]):
+                if not _arc_free(i, start, span, arcs, middle, half, tol / rad[i]):
                     continue
                 e_px[entries], e_py[entries], e_qx[entries], e_qy[entries] = lines[a, 0], lines[a, 1], lines[a, 2], lines[a, 3]
                 e_g[entries] = s_g[st] + rad[i] * span + _dist(lines[a, 0], lines[a, 1], lines[a, 2], lines[a, 3])
@@ -262,7 +291,7 @@ def search(sx, sy, tx, ty, cx, cy, rad, tol):
         other = slot_last[slot]
         while other >= 0 and not dominated:
             span, start = _sweep(s_theta[other], theta, sense)
-            dominated = s_g[other] + rad[i] * span <= g and _arc_free(i, start, span, ptr, middle, half, tol / rad[i])
+            dominated = s_g[other] + rad[i] * span <= g and _arc_free(i, start, span, arcs, middle, half, tol / rad[i])
             other = s_prev[other]
         if dominated:
             continue
@@ -270,9 +299,7 @@ def search(sx, sy, tx, ty, cx, cy, rad, tol):
             first[i] = used
             _order(i, tx, ty, cx, cy, rad, beyond, order[used:used + k], bound[used:used + k])
             used += k
-        if states == len(s_g):
-            s_circle, s_sense, s_prev = _grow(s_circle, states), _grow(s_sense, states), _grow(s_prev, states)
-            s_theta, s_g = _grow(s_theta, states), _grow(s_g, states)
+            arcs[i] = _covered_arcs(i, cx, cy, rad, middle, half)
         s_circle[states], s_sense[states], s_theta[states], s_g[states] = i, sense, theta, g
         s_prev[states], slot_last[slot] = slot_last[slot], states
         e_node[entries], e_circle[entries], e_sense[entries] = -2, states, 0
@@ -364,6 +391,14 @@ def _nested(cx, cy, rad, tol):
 def lengths(start, target, obstacles, valid, radius):
     """(B,) shortest-path lengths of the robot's centre (inf: none), the worlds' obstacles (B, N, 3)
     where `valid` (B, N), inflated by `radius` (B,): as oracle.shortest_path world by world."""
+    n = obstacles.shape[1]
+    return lengths_in_room(start, target, obstacles, valid, radius, np.array([16 * n + 64, 4 * n + 16]))
+
+
+@_jit
+def lengths_in_room(start, target, obstacles, valid, radius, room):
+    """`lengths`, its searches making room at first for room[0] heap entries and room[1] expanded states
+    (doubled, in `room`, when a world needs more: a 25-obstacle world needs about 300 and 10)."""
     out = np.empty(start.shape[0])
     for w in range(start.shape[0]):
         index = np.flatnonzero(valid[w])
@@ -380,5 +415,5 @@ def lengths(start, target, obstacles, valid, radius):
             ends_free &= _dist(sx, sy, cx[m], cy[m]) >= rad[m] - tol and _dist(tx, ty, cx[m], cy[m]) >= rad[m] - tol
         if ends_free:
             keep = ~_nested(cx, cy, rad, tol)
-            out[w] = search(sx, sy, tx, ty, cx[keep], cy[keep], rad[keep], tol)
+            out[w] = search(sx, sy, tx, ty, cx[keep], cy[keep], rad[keep], tol, room)
     return out

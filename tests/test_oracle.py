@@ -323,6 +323,20 @@ def test_the_lazy_batch_search_agrees_with_the_whole_tangent_graph(family):
     assert np.mean(length[passable] > straight[passable] + 1e-6) > 0.9  # few free straight lines
 
 
+def test_a_search_that_runs_out_of_room_goes_on_in_more():
+    """Searches started with room for 1 heap entry and 1 state run out, double their room, move their
+    arrays over and go on, many times over: the same lengths as with `lengths`' room."""
+    from orbital_jax.tangent_search import lengths, lengths_in_room
+
+    batch = worlds.generate(5, np.arange(60), "dense")
+    args = (np.asarray(batch.start, np.float64), np.asarray(batch.target, np.float64),
+            np.asarray(batch.obstacles, np.float64), np.asarray(batch.valid), np.full(60, 0.3))
+    room = np.array([1, 1])
+    np.testing.assert_array_equal(lengths_in_room(*args, room), lengths(*args))
+    k = batch.obstacles.shape[1]
+    assert room[0] >= 4 * (2 * k + 3) and room[1] >= 8  # doubled at least twice, and 3 times
+
+
 def test_the_lazy_search_agrees_on_degenerate_geometry():
     """Small random scenes with what the families never draw: coincident and touching discs, zero radii,
     no obstacle at all, the target at the start, ends near or inside discs."""

@@ -154,6 +154,6 @@ def test_the_oracle_cost_is_warned_about_in_large_worlds_only():
 
     big = ORACLE_NOTICE + 1
     assert warnings(big, True) == [f"{big} obstacles: the shortest-path oracle (passable, shortest_path, SPL) may "
-                                   "cost more than the runs at this size (about 0.1 s per world at 1000 obstacles); "
+                                   "cost more than the runs at this size (about 0.09 s per world at 1000 obstacles); "
                                    "--no-oracle skips it (docs/reference.md)"]
     assert warnings(big, False) == [] and warnings(ORACLE_NOTICE, True) == []
