@@ -364,15 +364,15 @@ def fig11_gain(plan: Plan, options: Options) -> float | None:
 
 def failure_entries(plan: Plan, results: dict, block: int = 1024, indices: np.ndarray | None = None,
                     group: int | None = None):
-    """failures.json's worlds: the failed ones as world-file entries (with their ids), built `block` at a
-    time as they are written (at 10^6 worlds about 400 000 fail: the file is streamed, not held in
-    memory). A sweep over a world parameter builds each point's worlds with its own value: a world is
+    """failures.json's worlds: the failed ones as world-file entries (with their ids), as JSON text
+    (`worldfile.batch_to_text`), built `block` at a time as they are written (at 10^6 worlds about
+    400 000 fail: the file is streamed, not held in memory). A sweep over a world parameter builds each point's worlds with its own value: a world is
     written once, as built for the first group of configurations in which it failed. The results'
     columns are the worlds `indices` (global; default all); `group`: only the worlds written for it."""
     from .noise import resolve
     from .stats import failure_type
     from .survey import stack_params
-    from .worldfile import batch_to_json
+    from .worldfile import batch_to_text
 
     indices = np.arange(plan.num_worlds) if indices is None else np.asarray(indices)
     # Noisy runs replay only with their worlds' noise keys: failures.json then carries them.
@@ -392,7 +392,7 @@ def failure_entries(plan: Plan, results: dict, block: int = 1024, indices: np.nd
             metas = [{"failures": {cfg.name: failure_type(results["reached"][c, i], results["collided"][c, i],
                                                           results["switches"][c, i])
                                    for c, cfg in enumerate(plan.configs) if bad[c, i]}} for i in part]
-            yield from batch_to_json(batch, range(len(part)), metas, plan.world_ids[indices[part]], with_key=noisy)
+            yield from batch_to_text(batch, range(len(part)), metas, plan.world_ids[indices[part]], with_key=noisy)
 
 
 class SharedOutputs:
@@ -412,7 +412,7 @@ class SharedOutputs:
     def write(self, plan: Plan, results: dict, indices: np.ndarray, rank: int, block: int) -> None:
         """Process `rank`'s texts, of the results on its worlds `indices` (global)."""
         from .report import config_rows, write_atomic
-        from .worldfile import encode_worlds
+        from .worldfile import separated
 
         if not len(indices):  # a share without worlds (fewer worlds than processes): empty texts
             for path in [self._runs(c, rank) for c in range(len(plan.configs))] + \
@@ -422,7 +422,7 @@ class SharedOutputs:
         for c, config in enumerate(plan.configs):
             write_atomic(self._runs(c, rank), config_rows(config, c, results, plan.world_ids[indices]))
         for g in range(len(plan.groups)):
-            write_atomic(self._failures(g, rank), encode_worlds(failure_entries(plan, results, block, indices, g)))
+            write_atomic(self._failures(g, rank), separated(failure_entries(plan, results, block, indices, g)))
 
     def complete(self, plan: Plan) -> bool:
         """Whether every process wrote its texts."""

@@ -155,7 +155,7 @@ def write_survey(out: str, plan, results: dict, summary: dict, plots: bool = Fal
     that the folder describes one run. `parts`: the `campaign.SharedOutputs` of local processes, whose
     text the files are joined from when they wrote it all. Returns the paths."""
     from .campaign import failure_entries
-    from .worldfile import iter_dump_parts, iter_dumps
+    from .worldfile import iter_dump_parts, separated
 
     written = [os.path.join(out, name) for name in SURVEY_OUTPUTS]
     if parts is not None and parts.complete(plan):
@@ -163,7 +163,7 @@ def write_survey(out: str, plan, results: dict, summary: dict, plots: bool = Fal
         write_atomic(written[2], iter_dump_parts(plan.base, parts.failures(plan)))
     else:
         write_atomic(written[0], runs_rows(plan.configs, results, plan.world_ids))
-        write_atomic(written[2], iter_dumps(plan.base, failure_entries(plan, results, chunk)))
+        write_atomic(written[2], iter_dump_parts(plan.base, [separated(failure_entries(plan, results, chunk))]))
     write_atomic(written[1], json.dumps(strict_json(summary), indent=1, allow_nan=False))
     if plots:
         from .survey_plots import survey_plots

@@ -236,7 +236,32 @@ def world_to_json(world: World, meta: dict | None = None, id: int | None = None,
 def batch_to_json(batch: World, rows: Sequence[int], metas: Sequence[dict | None], ids: Sequence[int | None],
                   with_key: bool = False) -> Iterator[dict]:
     """`world_to_json` of worlds `rows` of a batch (numpy leaves), with their metas and ids: the batch's
-    arrays are read once, not once per world (failures.json of a large survey)."""
+    arrays are read once, not once per world."""
+    for head, table, tail in _entry_parts(batch, rows, metas, ids, with_key):
+        yield head | {"obstacles": table.tolist()} | tail
+
+
+def batch_to_text(batch: World, rows: Sequence[int], metas: Sequence[dict | None], ids: Sequence[int | None],
+                  with_key: bool = False) -> Iterator[str]:
+    """`json.dumps` of each `batch_to_json` entry, byte for byte, its obstacle tables written by
+    `float_text` (failures.json of a large survey: Python's float repr cost 30 µs a 25-obstacle world)."""
+    from .float_text import tables_json
+
+    parts = list(_entry_parts(batch, rows, metas, ids, with_key))
+    if not parts:
+        return
+    counts = np.array([len(table) for _, table, _ in parts])
+    tables = np.zeros((len(parts), max(counts.max(), 1), parts[0][1].shape[1]))
+    for j, (_, table, _) in enumerate(parts):
+        tables[j, :len(table)] = table
+    for (head, _, tail), text in zip(parts, tables_json(tables, counts)):
+        yield json.dumps(head)[:-1] + ', "obstacles": ' + text + (", " + json.dumps(tail)[1:] if tail else "}")
+
+
+def _entry_parts(batch: World, rows: Sequence[int], metas: Sequence[dict | None], ids: Sequence[int | None],
+                 with_key: bool) -> Iterator[tuple[dict, np.ndarray, dict]]:
+    """Each world's entry in the file format, in three parts: the fields before its obstacles, its table
+    of valid obstacles (with their velocities when they move), the fields after."""
     valid = np.asarray(batch.valid, bool)
     obstacles = np.asarray(batch.obstacles)
     velocity = None if batch.motion is None else np.asarray(batch.motion.velocity)
@@ -248,16 +273,16 @@ def batch_to_json(batch: World, rows: Sequence[int], metas: Sequence[dict | None
         table = obstacles[j][valid[j]]
         if velocity is not None:
             table = np.concatenate([table, velocity[j][valid[j]]], axis=1)
-        out = {} if id is None else {"id": int(id)}
-        out |= {"start": start[j], "heading": heading[j], "target": target[j], "target_radius": target_radius[j],
-                "obstacles": table.tolist()}
+        head = {} if id is None else {"id": int(id)}
+        head |= {"start": start[j], "heading": heading[j], "target": target[j], "target_radius": target_radius[j]}
+        tail = {}
         if bounds is not None and np.all(np.isfinite(bounds[j])):
-            out["bounds"] = bounds[j].tolist()
+            tail["bounds"] = bounds[j].tolist()
         if keys is not None:
-            out["noise_key"] = keys[j]
+            tail["noise_key"] = keys[j]
         if meta:
-            out["meta"] = meta
-        yield out
+            tail["meta"] = meta
+        yield head, table, tail
 
 
 def params_to_json(params: Params) -> dict:
@@ -280,14 +305,14 @@ def iter_dumps(params: Params, worlds: Iterable[dict]) -> Iterator[str]:
     return iter_dump_parts(params, ([json.dumps(world)] for world in worlds))
 
 
-def encode_worlds(worlds: Iterable[dict]) -> Iterator[str]:
-    """A part of a world file's list (`iter_dump_parts`): the worlds encoded, WORLD_SEPARATOR between."""
-    for count, world in enumerate(worlds):
-        yield json.dumps(world) if count == 0 else WORLD_SEPARATOR + json.dumps(world)
+def separated(texts: Iterable[str]) -> Iterator[str]:
+    """A part of a world file's list (`iter_dump_parts`): worlds already encoded, WORLD_SEPARATOR between."""
+    for count, text in enumerate(texts):
+        yield text if count == 0 else WORLD_SEPARATOR + text
 
 
 def iter_dump_parts(params: Params, parts: Iterable[Iterable[str]]) -> Iterator[str]:
-    """`iter_dumps` of worlds already encoded, in parts (each the text blocks of `encode_worlds`, an
+    """`iter_dumps` of worlds already encoded, in parts (each the text blocks of `separated`, an
     empty part holding none): the parts that local processes wrote for their shares join into the file
     one process would have written."""
     head = json.dumps({"params": params_to_json(params), "worlds": []}, indent=1)  # ends '"worlds": []\n}'
