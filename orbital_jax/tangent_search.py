@@ -176,7 +176,7 @@ def search(sx, sy, tx, ty, cx, cy, rad, tol, room):
     beyond = np.empty(k)  # |c_j − T| − r_j: no point of circle j is nearer the target
     for j in range(k):
         beyond[j] = max(_dist(cx[j], cy[j], tx, ty) - rad[j], 0.0)
-    room[0] = max(room[0], 2 * k + 3)  # the start's tangents, and one cursor's entries
+    room[0], room[1] = max(room[0], 2 * k + 3), max(room[1], 1)  # the start's tangents, a cursor's entries
     entry_f, entry_i = np.empty((6, room[0])), np.empty((4, room[0]), np.int64)
     state_f, state_i = np.empty((2, room[1])), np.empty((3, room[1]), np.int64)
     circle_i = np.full((2, k), -1, np.int64)
