@@ -83,7 +83,7 @@ def _shortest(x, bits):
     mantissa = fraction | np.uint64(1 << 52)
     exponent = int((bits >> np.uint64(52)) & np.uint64(0x7FF)) - 1075  # x = mantissa · 2^exponent
     k = int(math.floor(math.log10(x)))  # the first digit's exponent (N's digit count checks it)
-    p = DIGITS - 1 - k  # 3 ≤ p ≤ 22 in the fast path's range
+    p = DIGITS - 1 - k  # 3 ≤ p ≤ 23 in the fast path's range (23: log10 one low)
     s = exponent + p  # x·10^p = mantissa·5^p·2^s
     high, low = _mul(mantissa, POW5[p])
     xh, xl = _shift_left(high, low, 1)  # x and half its unit in the last place, scaled by
@@ -104,8 +104,8 @@ def _shortest(x, bits):
         if not _reads_back(q * unit, scale, xh, xl, half):
             break
         best, count = q, n
-    if best >= POW10[count]:  # rounding carried to 10^count: one digit, 1, an exponent up
-        best, count, k = np.uint64(1), 1, k + 1
+    if best >= POW10[count]:  # rounded up to a power of ten: here every power of ten is its own nearest
+        return np.uint64(0), 0, 0  # float or above it, so this cannot read back as x; Python's, if it did
     while count > 1 and best % np.uint64(10) == 0:
         best //= np.uint64(10)
         count -= 1

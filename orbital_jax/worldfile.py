@@ -244,7 +244,7 @@ def batch_to_json(batch: World, rows: Sequence[int], metas: Sequence[dict | None
 def batch_to_text(batch: World, rows: Sequence[int], metas: Sequence[dict | None], ids: Sequence[int | None],
                   with_key: bool = False) -> Iterator[str]:
     """`json.dumps` of each `batch_to_json` entry, byte for byte, its obstacle tables written by
-    `float_text` (failures.json of a large survey: Python's float repr cost 30 µs a 25-obstacle world)."""
+    `float_text` (failures.json of a large survey: Python's float repr cost 40 µs a 25-obstacle world)."""
     from .float_text import tables_json
 
     parts = list(_entry_parts(batch, rows, metas, ids, with_key))

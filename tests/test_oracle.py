@@ -324,8 +324,9 @@ def test_the_lazy_batch_search_agrees_with_the_whole_tangent_graph(family):
 
 
 def test_a_search_that_runs_out_of_room_goes_on_in_more():
-    """Searches started with room for 1 heap entry and 1 state run out, double their room, move their
-    arrays over and go on, many times over: the same lengths as with `lengths`' room."""
+    """Searches started with room for 1 state (and for the start's tangents only: `search` raises a
+    room of 1 entry to that) run out, double their room, move their arrays over and go on, many times
+    over: the same lengths as with `lengths`' room."""
     from orbital_jax.tangent_search import lengths, lengths_in_room
 
     batch = worlds.generate(5, np.arange(60), "dense")
@@ -333,8 +334,7 @@ def test_a_search_that_runs_out_of_room_goes_on_in_more():
             np.asarray(batch.obstacles, np.float64), np.asarray(batch.valid), np.full(60, 0.3))
     room = np.array([1, 1])
     np.testing.assert_array_equal(lengths_in_room(*args, room), lengths(*args))
-    k = batch.obstacles.shape[1]
-    assert room[0] >= 4 * (2 * k + 3) and room[1] >= 8  # doubled at least twice, and 3 times
+    assert room[1] >= 8 and room[0] >= 256  # dense worlds need about 10 states and 10³ entries
 
 
 def test_the_lazy_search_agrees_on_degenerate_geometry():
