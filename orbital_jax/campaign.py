@@ -366,9 +366,10 @@ def failure_entries(plan: Plan, results: dict, block: int = 1024, indices: np.nd
                     group: int | None = None):
     """failures.json's worlds: the failed ones as world-file entries (with their ids), as JSON text
     (`worldfile.batch_to_text`), built `block` at a time as they are written (at 10^6 worlds about
-    400 000 fail: the file is streamed, not held in memory). A sweep over a world parameter builds each point's worlds with its own value: a world is
-    written once, as built for the first group of configurations in which it failed. The results'
-    columns are the worlds `indices` (global; default all); `group`: only the worlds written for it."""
+    400 000 fail: the file is streamed, not held in memory). A sweep over a world parameter builds each
+    point's worlds with its own value: a world is written once, as built for the first group of
+    configurations in which it failed. The results' columns are the worlds `indices` (global; default
+    all); `group`: only the worlds written for it."""
     from .noise import resolve
     from .stats import failure_type
     from .survey import stack_params
