@@ -327,7 +327,7 @@ def _survey(args, plan, local=None) -> int:
     if jax.process_index() != 0:
         return 0  # process 0 writes the merged outputs
     summary = report.survey_summary(plan, options, results, args.pairs, _worlds_block(args, plan),
-                                    campaign.fig11_gain(plan, options), wall, load)
+                                    campaign.fig11_gain(plan, options, checkpoint), wall, load)
     parts = campaign.SharedOutputs(checkpoint.folder, local[0]) if local else None  # the local processes' texts
     written = report.write_survey(args.out, plan, results, summary, args.plots, args.chunk, parts)
     checkpoint.finish()  # the outputs are whole: the finished chunks are no longer needed
@@ -400,7 +400,11 @@ def main(argv=None) -> int:
             from orbital_jax.campaign import run_share
 
             run_share(plan, _options(args), args.out, args.process_id, args.num_processes)
-            return 0
+            # Its results are on disk, fsync'd. The interpreter's teardown (XLA's and Numba's runtimes,
+            # 0.3-0.4 s) would only delay the parent, which waits for this process to end.
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(0)
         if args.pin_core is None and args.process_id == 0:
             from orbital_jax.campaign import end_warnings
 

@@ -266,8 +266,8 @@ class ProcessesFailed(RuntimeError):
 def run_share(plan: Plan, options: Options, out: str, rank: int, count: int) -> None:
     """One of `count` local processes (`run_plan(..., local=...)`): compute share `rank` of the worlds,
     each chunk kept on disk under `out` (the run's checkpoint, which the parent has started), chunks
-    finished by an interrupted run skipped; then its share's rows and failed worlds (`SharedOutputs`) and
-    its compile seconds, for the parent, which writes the outputs."""
+    finished by an interrupted run skipped; then its share's rows and failed worlds (`SharedOutputs`), its
+    compile seconds and (process 0) the fig. 11 gain, for the parent, which writes the outputs."""
     from .checkpoint import Checkpoint
     from .parallel import world_share
 
@@ -276,6 +276,8 @@ def run_share(plan: Plan, options: Options, out: str, rank: int, count: int) -> 
     load, share = {}, world_share(plan.num_worlds, count, rank)
     results = _run_groups(plan, [share], options, False, load, checkpoint)
     checkpoint.record_compile(load.get("compile_s", 0.0))
+    if rank == 0:  # beside its share, with its compiled program: the parent would load one afresh
+        checkpoint.record("fig11", {"gain": fig11_gain(plan, options, sized_for=len(share))})
     SharedOutputs(checkpoint.folder, count).write(plan, results, share, rank, options.chunk)
 
 
@@ -341,22 +343,29 @@ def run_plan(plan: Plan, options: Options, out: str, resume: bool = False, local
                     "compile_s": load.get("compile_s", 0.0), "processes": count}, checkpoint
 
 
-def fig11_gain(plan: Plan, options: Options) -> float | None:
+def fig11_gain(plan: Plan, options: Options, checkpoint=None, sized_for: int | None = None) -> float | None:
     """Orbital vs reactive on the fig. 11 world (1 − T_orbital/T_reactive), None when the plan has not
-    both modes at the base params or one fails there. With the same chunk, slots and devices as the
-    survey (the padding of a chunk is not run), the default run reuses the survey's compiled program."""
+    both modes at the base params or one fails there. Read back from `checkpoint` where a local process
+    has recorded it (`run_share`), else run with the survey's chunk, slots and devices, its programs sized
+    as for the `sized_for` worlds this process surveyed (default its share): the default survey's
+    compiled program then runs it, a few hundredths of a second instead of a compile."""
     from . import scenarios, stack_worlds
+    from .parallel import world_share
     from .survey import make_configs, run, slicer
     from .worlds import FAMILY_PARAMS
 
+    if checkpoint is not None and checkpoint.recorded("fig11") is not None:
+        return checkpoint.recorded("fig11")["gain"]
     # the fig. 11 world and the base params do not change along a sweep of the obstacle family alone
     modes = [c.mode for c in plan.configs if all(k in FAMILY_PARAMS for k, _ in c.sweep)]
     if plan.worlds_file or not {"orbital", "reactive"} <= set(modes):
         return None
+    if sized_for is None:
+        sized_for = len(world_share(plan.num_worlds, jax.process_count(), jax.process_index()))
     pair = make_configs(plan.base, ["orbital", "reactive"])
     world = stack_worlds([scenarios.fig11(plan.base)])
     r = run(slicer(world), 1, pair, plan.num_steps, chunk=options.chunk, dtype=options.dtype, progress=False,
-            slots=options.slots, min_slots=options.min_slots, devices=options.devices)
+            slots=options.slots, min_slots=options.min_slots, devices=options.devices, sized_for=sized_for)
     if not r["reached"].all():
         return None
     return float(1 - r["time_to_target"][0, 0] / r["time_to_target"][1, 0])

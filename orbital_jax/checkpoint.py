@@ -10,7 +10,8 @@ A run keeps, in `<out>/.orbital-survey-partial/`:
   each written to a temporary name, flushed to disk (fsync) and renamed, so a file present is whole;
 - `done-<rank>.jsonl`: one line per finished chunk, appended and fsync'd after its file: which group and
   world range it holds;
-- `compile-<rank>.json`: the seconds a local process (`orbital-survey --processes`) spent compiling.
+- `compile-<rank>.json`: the seconds a local process (`orbital-survey --processes`) spent compiling;
+- `fig11.json`: the fig. 11 gain, which local process 0 computes beside its share.
 
 The local processes of `--processes` hand their results to their parent through these files too.
 
@@ -100,10 +101,21 @@ class Checkpoint:
             raise CheckpointMismatch(f"{self.folder}: no run was started there")
         self.done = self._read_done()
 
+    def record(self, name: str, value) -> None:
+        """Write `value` (JSON) durably as `<name>.json`, for the parent of the local processes."""
+        _fsync_write(os.path.join(self.folder, f"{name}.json"), lambda h: h.write(json.dumps(value).encode()))
+
+    def recorded(self, name: str):
+        """The value `record` wrote as `name`, or None."""
+        path = os.path.join(self.folder, f"{name}.json")
+        if not os.path.isfile(path):
+            return None
+        with open(path, encoding="utf-8") as handle:
+            return json.load(handle)
+
     def record_compile(self, seconds: float) -> None:
         """This process's seconds spent compiling or loading its programs, for `compile_seconds`."""
-        _fsync_write(os.path.join(self.folder, f"compile-{self.rank}.json"),
-                     lambda h: h.write(json.dumps(seconds).encode()))
+        self.record(f"compile-{self.rank}", seconds)
 
     def compile_seconds(self) -> float:
         """The longest compile of the processes that recorded one (they compile side by side)."""

@@ -443,6 +443,7 @@ def run(
     devices: int = 1,
     stats: dict | None = None,
     lists: Mapping[bool, int | neighbours.Tiers] | None = None,
+    sized_for: int | None = None,
 ) -> dict[str, np.ndarray]:
     """Evaluate `num_worlds` worlds (built chunk by chunk by `world_chunk(indices)`) under every config.
 
@@ -463,6 +464,9 @@ def run(
     configurations then run in a program of their own per activation. The worlds
     where a list failed a job (overflow, or a run faster than its skin) are recomputed with the full pass,
     and the column `list_overflow` (present whenever lists ran) says which jobs that was.
+    `sized_for`: size the programs as for a run of that many worlds (default `num_worlds`), so that a
+    small run beside a survey (`campaign.fig11_gain`) reuses the survey's compiled programs; the results
+    do not depend on it (a job's outcome does not depend on the slots, tests/test_survey.py).
     """
     num_steps = horizon(configs) if num_steps is None else num_steps
     if chunk < 1 or slots < 1 or (min_slots is not None and min_slots < 1):
@@ -476,7 +480,7 @@ def run(
     part = -(-chunk // devices)  # worlds per device and chunk
     # A survey smaller than a chunk computes no more slots than the power of two that holds its jobs: an
     # idle slot costs a live one's period (a thousand times the paper's for PythonRobotics' window).
-    real = -(-min(num_worlds, chunk) // devices)
+    real = -(-min(num_worlds if sized_for is None else sized_for, chunk) // devices)
     programs, results = None, {}
     bar = tqdm(total=num_worlds, unit="world", disable=not progress, desc="survey")
     for first in range(0, num_worlds, chunk):

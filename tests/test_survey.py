@@ -165,6 +165,20 @@ def test_survey_compiles_once_for_repeated_calls_with_the_same_shapes():
     assert survey.TRACE_COUNT["chunk"] == before
 
 
+def test_a_small_run_sized_for_the_survey_reuses_its_program_with_the_same_results():
+    """`sized_for` (how fig. 11's gain runs beside a survey): one world runs in the program compiled for
+    the survey's chunks, and comes out as it did in the survey."""
+    base = Params(t_max=50.0)
+    configs = survey.make_configs(base, ["orbital", "reactive"])
+    make = lambda idx: worlds.generate(0, idx, "sparse", 25, base)  # noqa: E731
+    whole = survey.run(make, 10, configs, num_steps_for(base), chunk=5, progress=False)
+    before = survey.TRACE_COUNT["chunk"]
+    one = survey.run(make, 1, configs, num_steps_for(base), chunk=5, progress=False, sized_for=10)
+    assert survey.TRACE_COUNT["chunk"] == before  # no new program (1 world alone runs 2 slots, not 10)
+    for name in one:
+        np.testing.assert_array_equal(one[name], whole[name][:, :1], err_msg=name)
+
+
 def test_sparse_worlds_are_always_passed_without_collision():
     base = Params()
     configs = survey.make_configs(base, ["orbital", "reactive"])
