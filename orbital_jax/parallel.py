@@ -52,12 +52,14 @@ def start_distributed(coordinator: str | None, num_processes: int, process_id: i
 
 
 # The default layout (`orbital-survey --processes`, docs/benchmarks.md "The whole command"): on 2 cores,
-# one pinned process per core saves about 55 µs per job (world × configuration) of the paper's modes,
-# and half the shortest-path oracle's 35 µs per world, against one process with a host device per core;
-# it costs about 1.5 s more to start (each process starts JAX and loads its programs).
-PROCESS_SAVING_PER_JOB_S = 55e-6
+# one pinned process per core saves about 25 µs per job (world × configuration) of the paper's modes,
+# and half the shortest-path oracle's 34 µs per world, against one process with a host device per core;
+# it costs about 0.4 s more to start (the parent imports JAX before it starts the processes, each of
+# which imports it again). Fitted to `orbital-survey --processes 1` and `2` at 2000 to 20 000 worlds,
+# three sittings: the saving 56-84 µs per world, the start 0.28-0.43 s; the crossing near 6000 worlds.
+PROCESS_SAVING_PER_JOB_S = 25e-6
 PROCESS_SAVING_PER_ORACLE_WORLD_S = 17e-6
-PROCESS_START_S = 1.5
+PROCESS_START_S = 0.4
 
 
 def default_processes(jobs: int, oracle_worlds: int) -> int:

@@ -84,3 +84,18 @@ def test_a_process_without_worlds_still_ends_the_run(tmp_path, single, layout):
     else:
         _finish(_survey(tmp_path / "run", "--worlds", "1", "--processes", "2", devices=1), timeout=120)
     assert (tmp_path / "run" / "runs.csv").read_text() == _first_world(single)
+
+
+def test_the_default_layout_is_one_process_for_small_surveys_and_one_per_core_for_large(monkeypatch):
+    """`parallel.default_processes` (the `--processes 0` choice) on a CPU: one process where the extra
+    processes' start-up outweighs their saving, one per core past the crossing, one on a single core."""
+    from orbital_jax import parallel
+
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    assert parallel.default_processes(2 * 1000, 1000) == 1  # the paper's survey
+    assert parallel.default_processes(2 * 20000, 20000) == 2
+    crossing = parallel.PROCESS_START_S / (2 * parallel.PROCESS_SAVING_PER_JOB_S
+                                           + parallel.PROCESS_SAVING_PER_ORACLE_WORLD_S)
+    assert 2000 < crossing < 20000
+    monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0}, raising=False)
+    assert parallel.default_processes(2 * 20000, 20000) == 1
