@@ -316,6 +316,7 @@ def _survey(args, plan, local=None) -> int:
     import jax
 
     from orbital_jax import campaign, report
+    from orbital_jax.timeline import mark
 
     options = _options(args)
     started = time.perf_counter()
@@ -324,12 +325,16 @@ def _survey(args, plan, local=None) -> int:
     except campaign.ProcessesFailed as failed:  # the process has said why
         return failed.status
     wall = time.perf_counter() - started
+    mark("results in")
     if jax.process_index() != 0:
         return 0  # process 0 writes the merged outputs
-    summary = report.survey_summary(plan, options, results, args.pairs, _worlds_block(args, plan),
-                                    campaign.fig11_gain(plan, options, checkpoint), wall, load)
+    gain = campaign.fig11_gain(plan, options, checkpoint)
+    mark("fig. 11 gain")
+    summary = report.survey_summary(plan, options, results, args.pairs, _worlds_block(args, plan), gain, wall,
+                                    load)
     parts = campaign.SharedOutputs(checkpoint.folder, local[0]) if local else None  # the local processes' texts
     written = report.write_survey(args.out, plan, results, summary, args.plots, args.chunk, parts)
+    mark("outputs written")
     checkpoint.finish()  # the outputs are whole: the finished chunks are no longer needed
     print(report.summary_table(summary))
     print(report.params_line(plan))
@@ -347,6 +352,9 @@ def _survey(args, plan, local=None) -> int:
 
 def main(argv=None) -> int:
     from orbital_jax import parallel  # imports jax, which starts only once use_all_cpu_cores has run
+    from orbital_jax.timeline import mark
+
+    mark("imports (Python, NumPy, JAX)")
 
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
@@ -382,6 +390,7 @@ def main(argv=None) -> int:
                 args.processes = 1 if given else parallel.default_processes(
                     plan.num_worlds * len(plan.configs), plan.num_worlds * len(plan.groups) * args.oracle)
             cores = parallel.local_cores(args.processes) if args.processes > 1 else None
+            mark("input checked")
             if args.resume and not args.local_share:  # another configuration: refused before any work
                 from orbital_jax.campaign import fingerprint
                 from orbital_jax.checkpoint import Checkpoint

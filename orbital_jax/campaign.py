@@ -214,9 +214,10 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
     from tqdm.auto import tqdm
 
     from .survey import run, slicer
+    from .timeline import mark
 
     width = sum(len(block) for block in blocks)
-    table, resumed, chunks = {}, 0, 0
+    table, resumed, chunks, computed = {}, 0, 0, 0
     bar = tqdm(total=width * len(plan.groups), unit="world", disable=not progress, desc="survey")
     for g, members in enumerate(plan.groups):
         offset = 0
@@ -228,13 +229,21 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
                     stats = {}
                     # built once, for the run and for the oracle (the oracle used to build them again)
                     batch = jax.tree.map(np.asarray, plan.world_chunk(piece, g))
+                    first = not computed  # its phases carry the loading of the compiled programs
+                    if first:
+                        mark("first chunk: worlds built")
                     part = run(slicer(batch), len(piece),
                                [plan.configs[c] for c in members], plan.num_steps, chunk=options.chunk,
                                dtype=options.dtype, progress=False, slots=options.slots,
                                min_slots=options.min_slots, devices=options.devices, stats=stats,
                                lists=plan.list_capacities(g, options.lists))
+                    if first:
+                        mark("first chunk: run")
                     if options.oracle:
                         part |= _oracle(batch, float(plan.group_params(g).robot_radius), len(members))
+                        if first:
+                            mark("first chunk: oracle")
+                    computed += 1
                     load["compile_s"] = load.get("compile_s", 0.0) + stats.pop("compile_s", 0.0)
                     checkpoint.save(g, int(piece[0]), len(piece), part, stats)
                 else:
@@ -249,6 +258,7 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
                 bar.update(len(piece))
             offset += len(block)
     bar.close()
+    mark("every chunk")
     if resumed and report_resumed:
         print(f"orbital-survey: resumed: {resumed} of {chunks} chunks read back from the interrupted run"
               f"{f' (process {checkpoint.rank})' if checkpoint.rank else ''}", file=sys.stderr)
@@ -270,6 +280,7 @@ def run_share(plan: Plan, options: Options, out: str, rank: int, count: int) -> 
     compile seconds and (process 0) the fig. 11 gain, for the parent, which writes the outputs."""
     from .checkpoint import Checkpoint
     from .parallel import world_share
+    from .timeline import mark
 
     checkpoint = Checkpoint(out, fingerprint(plan, options, count), rank)
     checkpoint.join()
@@ -278,7 +289,9 @@ def run_share(plan: Plan, options: Options, out: str, rank: int, count: int) -> 
     checkpoint.record_compile(load.get("compile_s", 0.0))
     if rank == 0:  # beside its share, with its compiled program: the parent would load one afresh
         checkpoint.record("fig11", {"gain": fig11_gain(plan, options, sized_for=len(share))})
+        mark("fig. 11 gain")
     SharedOutputs(checkpoint.folder, count).write(plan, results, share, rank, options.chunk)
+    mark("texts written")
 
 
 def run_plan(plan: Plan, options: Options, out: str, resume: bool = False, local: tuple | None = None):
@@ -298,12 +311,15 @@ def run_plan(plan: Plan, options: Options, out: str, resume: bool = False, local
     from .checkpoint import Checkpoint
     from .parallel import world_share
     from .survey import empty_results
+    from .timeline import mark
 
     if local is not None:
         count, start = local
         checkpoint = Checkpoint(out, fingerprint(plan, options, count))
         checkpoint.start(resume)
+        mark("checkpoint started")
         status = start()
+        mark("local processes ended")
         if status:
             raise ProcessesFailed(status)
         checkpoint.join()  # every share's chunks, as the processes left them

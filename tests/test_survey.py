@@ -424,3 +424,25 @@ def test_spl_weights_success_by_the_shortest_path():
     passable = np.array([True, True, True, False])
     assert stats.spl(success, path, shortest, passable) == pytest.approx((1.0 + 0.5 + 0.0) / 3)
     assert stats.spl(success, path, shortest, np.zeros(4, bool)) is None
+
+
+def test_a_timeline_marks_each_phase_of_a_survey_in_order(tmp_path, monkeypatch, capsys):
+    """ORBITAL_JAX_TIMELINE: the command marks its phases (`orbital_jax.timeline`), and
+    `python -m orbital_jax.timeline` prints them from the process's start."""
+    from orbital_jax import timeline
+
+    path = tmp_path / "timeline.jsonl"
+    monkeypatch.setenv(timeline.ENV, str(path))
+    status, _ = _run(tmp_path, "run", "--worlds", "8")
+    assert status == 0
+    (process,) = timeline.read(str(path)).values()  # one process, this one
+    times, labels = zip(*process["marks"])
+    assert labels == ("imports (Python, NumPy, JAX)", "input checked", "first chunk: worlds built",
+                      "first chunk: run", "first chunk: oracle", "every chunk", "results in", "fig. 11 gain",
+                      "outputs written")
+    assert process["started"] <= times[0] and list(times) == sorted(times)
+    capsys.readouterr()
+    assert timeline.main([str(path)]) == 0
+    printed = capsys.readouterr().out.splitlines()
+    assert printed[0].startswith(f"process {os.getpid()} (the command)") and printed[-1].endswith("outputs written")
+    assert timeline.main([str(tmp_path / "missing")]) == 2
