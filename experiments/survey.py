@@ -328,7 +328,8 @@ def _survey(args, plan, local=None) -> int:
     mark("results in")
     if jax.process_index() != 0:
         return 0  # process 0 writes the merged outputs
-    gain = campaign.fig11_gain(plan, options, checkpoint)
+    # local process 0 ran fig. 11's world beside its share, in its compiled program
+    gain = checkpoint.recorded("fig11")["gain"] if local else campaign.fig11_gain(plan, options)
     mark("fig. 11 gain")
     summary = report.survey_summary(plan, options, results, args.pairs, _worlds_block(args, plan), gain, wall,
                                     load)
@@ -354,11 +355,10 @@ def main(argv=None) -> int:
     from orbital_jax import parallel  # imports jax, which starts only once use_all_cpu_cores has run
     from orbital_jax.timeline import mark
 
-    mark("imports (Python, NumPy, JAX)")
-
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = build_parser().parse_args(argv)
+        mark("imports (Python, NumPy, JAX)", fresh=not args.local_share)
         if args.pin_core is not None:  # a --processes child: its parent reports an interrupt once
             import signal
 
@@ -409,8 +409,8 @@ def main(argv=None) -> int:
             from orbital_jax.campaign import run_share
 
             run_share(plan, _options(args), args.out, args.process_id, args.num_processes)
-            # Its results are on disk, fsync'd. The interpreter's teardown (XLA's and Numba's runtimes,
-            # 0.3-0.4 s) would only delay the parent, which waits for this process to end.
+            # Its results are written and closed (its chunks fsync'd). The interpreter's teardown (XLA's
+            # and Numba's runtimes, 0.3-0.4 s) would only delay the parent, which waits for it to end.
             sys.stdout.flush()
             sys.stderr.flush()
             os._exit(0)

@@ -359,19 +359,16 @@ def run_plan(plan: Plan, options: Options, out: str, resume: bool = False, local
                     "compile_s": load.get("compile_s", 0.0), "processes": count}, checkpoint
 
 
-def fig11_gain(plan: Plan, options: Options, checkpoint=None, sized_for: int | None = None) -> float | None:
+def fig11_gain(plan: Plan, options: Options, sized_for: int | None = None) -> float | None:
     """Orbital vs reactive on the fig. 11 world (1 − T_orbital/T_reactive), None when the plan has not
-    both modes at the base params or one fails there. Read back from `checkpoint` where a local process
-    has recorded it (`run_share`), else run with the survey's chunk, slots and devices, its programs sized
-    as for the `sized_for` worlds this process surveyed (default its share): the default survey's
-    compiled program then runs it, a few hundredths of a second instead of a compile."""
+    both modes at the base params or one fails there. Run with the survey's chunk, slots and devices, its
+    programs sized as for the `sized_for` worlds this process surveyed (default its share): the default
+    survey's compiled program then runs it, a few hundredths of a second instead of a compile."""
     from . import scenarios, stack_worlds
     from .parallel import world_share
     from .survey import make_configs, run, slicer
     from .worlds import FAMILY_PARAMS
 
-    if checkpoint is not None and checkpoint.recorded("fig11") is not None:
-        return checkpoint.recorded("fig11")["gain"]
     # the fig. 11 world and the base params do not change along a sweep of the obstacle family alone
     modes = [c.mode for c in plan.configs if all(k in FAMILY_PARAMS for k, _ in c.sweep)]
     if plan.worlds_file or not {"orbital", "reactive"} <= set(modes):

@@ -36,15 +36,24 @@ def _started() -> float | None:
         return None
 
 
-def mark(label: str) -> None:
-    """Record that this process has just finished `label`, when ORBITAL_JAX_TIMELINE names a file."""
+_failed = []  # a file that could not be written: warned about once, then no more marks
+
+
+def mark(label: str, fresh: bool = False) -> None:
+    """Record that this process has just finished `label`, when ORBITAL_JAX_TIMELINE names a file;
+    `fresh`: empty the file first (the command's first mark; its local processes append). A file that
+    cannot be written is one warning: a diagnostic never stops a survey."""
     path = os.environ.get(ENV)
-    if not path:
+    if not path or _failed:
         return
     line = json.dumps({"pid": os.getpid(), "parent": os.getppid(), "t": _now(), "started": _started(),
                        "label": label})
-    with open(path, "a", encoding="utf-8") as handle:
-        handle.write(line + "\n")
+    try:
+        with open(path, "w" if fresh else "a", encoding="utf-8") as handle:
+            handle.write(line + "\n")
+    except OSError as error:
+        _failed.append(path)
+        print(f"orbital_jax.timeline: warning: {ENV}={path}: {error}; no timeline", file=sys.stderr)
 
 
 def read(path: str) -> dict[int, dict]:
@@ -84,7 +93,7 @@ def main(argv=None) -> int:
         return 2
     try:
         processes = read(argv[0])
-    except (OSError, ValueError, KeyError) as error:
+    except (OSError, ValueError, KeyError, TypeError) as error:
         print(f"orbital_jax.timeline: error: {argv[0]}: {error}", file=sys.stderr)
         return 2
     if not processes:

@@ -91,8 +91,12 @@ def test_the_default_layout_is_one_process_for_small_surveys_and_one_per_core_fo
     processes' start-up outweighs their saving, one per core past the crossing, one on a single core."""
     from orbital_jax import parallel
 
+    import jax
+
+    monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
     assert parallel.default_processes(2 * 1000, 1000) == 1  # the paper's survey
+    assert parallel.default_processes(2 * 8000, 8000) == 2  # past the measured crossing (near 6000)
     assert parallel.default_processes(2 * 20000, 20000) == 2
     crossing = parallel.PROCESS_START_S / (2 * parallel.PROCESS_SAVING_PER_JOB_S
                                            + parallel.PROCESS_SAVING_PER_ORACLE_WORLD_S)

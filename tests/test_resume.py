@@ -65,18 +65,9 @@ def test_a_killed_two_process_survey_resumes(tmp_path, whole):
     assert resumed.returncode == 0, resumed.stderr
     assert "resumed:" in resumed.stderr
     _same_outputs(whole, tmp_path / "run", layout=("processes", "devices", "live_fraction"))
-    # local process 0 ran fig. 11's world beside its share, and the parent wrote its gain
+    # local process 0 ran fig. 11's world beside its share (the parent reads no other), and its gain is the
+    # one-process run's (above)
     assert json.loads((tmp_path / "run" / "summary.json").read_text())["fig11_gain"] is not None
-
-
-def test_the_fig11_gain_a_local_process_recorded_is_read_back(tmp_path):
-    from orbital_jax import campaign
-    from orbital_jax.checkpoint import Checkpoint
-
-    checkpoint = Checkpoint(str(tmp_path), {"seed": 0})
-    checkpoint.start(resume=False)
-    checkpoint.record("fig11", {"gain": 0.25})
-    assert campaign.fig11_gain(None, None, checkpoint) == 0.25  # neither plan nor options are read
 
 
 def test_a_resume_of_another_configuration_is_one_line(tmp_path):

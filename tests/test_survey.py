@@ -432,8 +432,9 @@ def test_a_timeline_marks_each_phase_of_a_survey_in_order(tmp_path, monkeypatch,
     from orbital_jax import timeline
 
     path = tmp_path / "timeline.jsonl"
+    path.write_text('{"pid": 1, "parent": 0, "t": 0.0, "started": 0.0, "label": "an earlier run"}\n')
     monkeypatch.setenv(timeline.ENV, str(path))
-    status, _ = _run(tmp_path, "run", "--worlds", "8")
+    status, _ = _run(tmp_path, "run", "--worlds", "8")  # the command starts the file afresh
     assert status == 0
     (process,) = timeline.read(str(path)).values()  # one process, this one
     times, labels = zip(*process["marks"])
@@ -446,3 +447,14 @@ def test_a_timeline_marks_each_phase_of_a_survey_in_order(tmp_path, monkeypatch,
     printed = capsys.readouterr().out.splitlines()
     assert printed[0].startswith(f"process {os.getpid()} (the command)") and printed[-1].endswith("outputs written")
     assert timeline.main([str(tmp_path / "missing")]) == 2
+
+
+def test_a_timeline_file_that_cannot_be_written_is_one_warning(tmp_path, monkeypatch, capsys):
+    from orbital_jax import timeline
+
+    monkeypatch.setattr(timeline, "_failed", [])
+    monkeypatch.setenv(timeline.ENV, str(tmp_path / "missing" / "timeline.jsonl"))
+    timeline.mark("one")
+    timeline.mark("two")
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("orbital_jax.timeline: warning:")
