@@ -1,8 +1,8 @@
 """Where a command's time goes, process by process (docs/benchmarks.md "Start-up"). With
-`ORBITAL_JAX_TIMELINE=FILE` set, orbital-survey and its local processes append a line to FILE as they
-finish each phase (`mark`: imports, the first chunk's worlds, run and oracle, the fig. 11 world, the
-outputs); `python -m orbital_jax.timeline FILE` prints them per process, in seconds from the first
-process's start. Without the variable `mark` does nothing.
+`ORBITAL_JAX_TIMELINE=FILE` set, orbital-survey starts FILE afresh, and it and its local processes
+append a line to FILE as they finish each phase (`mark`: imports, the first chunk's worlds, run and
+oracle, the fig. 11 world, the outputs); `python -m orbital_jax.timeline FILE` prints them per process,
+in seconds from the first process's start. Without the variable `mark` does nothing.
 
 Times are on the machine's boot clock, which every process shares, and each line carries its process's
 start (Linux's /proc/self/stat), so the time before the first mark (Python and JAX starting) is
