@@ -91,6 +91,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="continue the interrupted run of this same command in --out: compute only the chunks "
                         "it did not finish (each finished chunk is kept on disk as it completes); a different "
                         "configuration is refused")
+    p.add_argument("--resume-or-start", action="store_true",
+                   help="--resume when --out holds an interrupted run of this command, else start afresh (a "
+                        "cluster job that may be requeued); plain --resume refuses when there is nothing to resume")
     p.add_argument("--no-oracle", dest="oracle", action="store_false",
                    help="skip the shortest collision-free path of each world (runs.csv's passable and "
                         "shortest_path, SPL and success on passable worlds)")
@@ -119,11 +122,16 @@ def _key_value(text: str, flag: str) -> tuple[str, str]:
 
 
 def _param_value(key: str, text: str, flag: str):
+    """A --param or --sweep value: true/false (or 1/0) for a switch, a number (inf where unlimited) else."""
+    from orbital_jax.types import FLAG_NAMES
     from orbital_jax.worldfile import parse_param_value
 
-    raw = text.lower()
-    value = True if raw == "true" else False if raw == "false" else None
-    if value is None:
+    words = {"true": True, "false": False, "1": True, "0": False}
+    if key in FLAG_NAMES:
+        if text.lower() not in words:
+            raise UsageError(f"{flag} {key}={text}: expected true or false (or 1, 0)")
+        value = words[text.lower()]
+    else:
         try:
             value = float(text)
         except ValueError:
@@ -343,10 +351,10 @@ def _survey(args, plan, local=None) -> int:
           f"{summary['run']['compile_s']:.1f} s of it); outputs in {args.out}/")
     if args.compare:
         new = report.read_csv(written[0])
-        diffs = report.differences(new, report.read_csv(args.compare), time_tol=args.tolerance)
+        found = report.differences(new, report.read_csv(args.compare), time_tol=args.tolerance)
         print(f"compared with {args.compare} (times within max({args.tolerance:g} s, 1 %) count as equal):")
-        print(report.compare_summary(diffs, len(new)))
-        if diffs:
+        print(report.compare_summary(found))
+        if found:
             return 1
     return 0
 
@@ -367,6 +375,7 @@ def main(argv=None) -> int:
             parallel.exit_with_parent()
         parallel.use_all_cpu_cores()
         _check_process_flags(args)
+        args.resume = args.resume or args.resume_or_start
         chosen_devices = args.devices  # 0: not chosen (_configure sets it to every device)
         parallel.start_distributed(args.coordinator, args.num_processes, args.process_id)
         if args.x64:
@@ -393,9 +402,12 @@ def main(argv=None) -> int:
             mark("input checked")
             if args.resume and not args.local_share:  # another configuration: refused before any work
                 from orbital_jax.campaign import fingerprint
-                from orbital_jax.checkpoint import Checkpoint
+                from orbital_jax.checkpoint import FOLDER, Checkpoint
 
-                Checkpoint(args.out, fingerprint(plan, _options(args), cores and len(cores))).check()
+                found = Checkpoint(args.out, fingerprint(plan, _options(args), cores and len(cores))).check()
+                if not found and not args.resume_or_start:  # a mistyped --out would silently start afresh
+                    raise UsageError(f"--resume: no interrupted run in {args.out} (no {FOLDER}/ there); run "
+                                     "without --resume to start one, or with --resume-or-start")
         except (WorldFileError, ValueError) as error:
             raise UsageError(str(error)) from None
     except (UsageError, ValueError) as error:

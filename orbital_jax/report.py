@@ -262,61 +262,89 @@ def read_csv(path: str) -> list[dict]:
         return list(csv.DictReader(handle))
 
 
-def differences(new: list[dict], baseline: list[dict], time_tol: float = 0.5,
-                rel_tol: float = 0.01) -> list[tuple[str, str, str, str]]:
-    """(row label, column, baseline value, new value) for each difference between two runs tables: a
-    changed outcome, or a time to target that moved by more than max(time_tol seconds, rel_tol × baseline).
-    Rows are matched on every non-metric column; a row in one table only has the column "row" and the
-    values "missing" / "present"."""
+@dataclasses.dataclass(frozen=True)
+class Comparison:
+    """Two runs tables compared row by row, a row being one world under one configuration (its world,
+    mode and swept values): the changes in the rows both hold, as (row label, column, baseline value, new
+    value), and the labels of the rows only one of them holds."""
+
+    changes: list
+    baseline_only: list
+    new_only: list
+    common: int  # rows both tables hold
+
+    def __bool__(self) -> bool:
+        return bool(self.changes or self.baseline_only or self.new_only)
+
+
+def _row_label(key: tuple) -> str:
+    return ", ".join(f"{a}={b}" for a, b in key)
+
+
+def differences(new: list[dict], baseline: list[dict], time_tol: float = 0.5, rel_tol: float = 0.01) -> Comparison:
+    """The `Comparison` of two runs tables: a changed outcome, or a time to target that moved by more than
+    max(time_tol seconds, rel_tol × baseline), in each row both hold (rows matched on every non-metric
+    column: world, mode, swept values), and the rows only one holds."""
     metric = set(OUTCOME_COLUMNS) | set(NUMBER_COLUMNS) | set(ORACLE_COLUMNS) | set(LIST_COLUMNS)
 
     def key(row):
         return tuple((k, v) for k, v in row.items() if k not in metric)
 
-    def label(k):
-        return ", ".join(f"{a}={b}" for a, b in k)
-
     old = {key(r): r for r in baseline}
-    diffs = []
-    seen = set()
+    changes, new_only, seen = [], [], set()
     for row in new:
         k = key(row)
-        if k not in old:
-            diffs.append((label(k), "row", "missing", "present"))
+        ref = old.get(k)
+        if ref is None:
+            new_only.append(_row_label(k))
             continue
         seen.add(k)
-        ref = old[k]
-        diffs += [(label(k), name, ref[name], row[name]) for name in OUTCOME_COLUMNS if row[name] != ref[name]]
+        label = _row_label(k)
+        changes += [(label, name, ref[name], row[name]) for name in OUTCOME_COLUMNS if row[name] != ref[name]]
         a, b = ref["time_to_target"], row["time_to_target"]
         if a and b and abs(float(a) - float(b)) > max(time_tol, rel_tol * float(a)):
-            diffs.append((label(k), "time_to_target", a, b))
-    return diffs + [(label(k), "row", "present", "missing") for k in old if k not in seen]
+            changes.append((label, "time_to_target", a, b))
+    return Comparison(changes, [_row_label(k) for k in old if k not in seen], new_only, len(seen))
 
 
 def compare(new: list[dict], baseline: list[dict], time_tol: float = 0.5, rel_tol: float = 0.01) -> list[str]:
     """The differences of `differences`, one readable line each."""
-    where = {"missing": "not in the baseline", "present": "missing from this run"}
-    return [f"{label}: {where[a]}" if name == "row" else f"{label}: {name} {a} -> {b}"
-            for label, name, a, b in differences(new, baseline, time_tol, rel_tol)]
+    found = differences(new, baseline, time_tol, rel_tol)
+    return ([f"{label}: {name} {a} -> {b}" for label, name, a, b in found.changes]
+            + [f"{label}: missing from this run" for label in found.baseline_only]
+            + [f"{label}: not in the baseline" for label in found.new_only])
 
 
-def compare_summary(diffs: list[tuple[str, str, str, str]], rows: int) -> str:
-    """A few lines on `differences`' output for a table of `rows` rows: how many rows differ, which
-    columns changed and how often, and the largest change (of time to target if any moved)."""
-    if not diffs:
-        return f"no difference in {rows} rows"
-    counts = {}
-    for _, name, _, _ in diffs:
-        counts[name] = counts.get(name, 0) + 1
-    changed = ", ".join(f"{name} {n}" for name, n in sorted(counts.items(), key=lambda c: -c[1]))
-    lines = [f"{len({d[0] for d in diffs})} of {rows} rows differ: {changed}"]
-    times = [d for d in diffs if d[1] == "time_to_target"]
-    if times:
-        label, name, a, b = max(times, key=lambda d: abs(float(d[3]) - float(d[2])))
-        lines.append(f"largest change: {name} at {label}: {a} -> {b} ({float(b) - float(a):+.3g} s)")
+def _some(labels: list[str], shown: int = 3) -> str:
+    """The first `shown` row labels, and how many more."""
+    more = len(labels) - shown
+    return "; ".join(labels[:shown]) + (f"; and {more} more" if more > 0 else "")
+
+
+def _rows(n: int) -> str:
+    return f"{n} row" + "s" * (n != 1)
+
+
+def compare_summary(found: Comparison) -> str:
+    """A few lines on a `Comparison`: how many of the rows both tables hold differ, which columns changed
+    and how often, the largest change (of time to target if any moved), and the rows only one holds."""
+    rows = {label for label, _, _, _ in found.changes}
+    if not found.changes:
+        lines = [f"no difference in the {found.common} rows both tables hold"]
     else:
-        label, name, a, b = diffs[0]
-        lines.append(f"largest change: {name} at {label}: {a} -> {b}")
+        counts = {}
+        for _, name, _, _ in found.changes:
+            counts[name] = counts.get(name, 0) + 1
+        changed = ", ".join(f"{name} {n}" for name, n in sorted(counts.items(), key=lambda c: -c[1]))
+        lines = [f"{len(rows)} of the {found.common} rows both tables hold differ: {changed}"]
+        times = [d for d in found.changes if d[1] == "time_to_target"]
+        label, name, a, b = max(times, key=lambda d: abs(float(d[3]) - float(d[2]))) if times else found.changes[0]
+        shift = f" ({float(b) - float(a):+.3g} s)" if times else ""
+        lines.append(f"largest change: {name} at {label}: {a} -> {b}{shift}")
+    if found.baseline_only:
+        lines.append(f"{_rows(len(found.baseline_only))} only in the baseline: {_some(found.baseline_only)}")
+    if found.new_only:
+        lines.append(f"{_rows(len(found.new_only))} only in this run: {_some(found.new_only)}")
     return "\n".join(lines)
 
 

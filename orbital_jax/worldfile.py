@@ -8,7 +8,8 @@ integer, unique in the file, that names the world in runs.csv, by default its po
 optional `"bounds": [x_min, y_min, x_max, y_max]` (without them it never turns). `"noise_key": [k0, k1]`
 (two uint32) gives the world's noise key; by default it is `noise.world_key(seed, id)`. A world may carry a
 `"meta"` object (ignored on reading: the survey writes there why a world failed). Every problem is reported
-as one `WorldFileError` naming the world index and the field.
+as one `WorldFileError` naming the world by its position in the file (and its id where that differs)
+and the field.
 """
 
 from __future__ import annotations
@@ -52,22 +53,24 @@ def _point(value: Any, where: str) -> list[float]:
 
 
 def parse_param_value(name: str, value: Any, where: str = "params") -> float | bool:
-    """A validated value for Params field `name` (flags accept true/false or 0/1)."""
+    """A validated value for Params field `name` (flags accept true/false or 0/1). `where` names the
+    source in errors: a file's params (`params.dt: ...`) or a flag (`--param dt: ...`)."""
+    field = f"{where} {name}" if where.startswith("--") else f"{where}.{name}"
     if name not in PARAM_NAMES:
         raise WorldFileError(f"{where}: unknown parameter {name!r} (known: {', '.join(PARAM_NAMES)})")
     if name in FLAG_NAMES:
         if value in (True, False, 0, 1):
             return bool(value)
-        raise WorldFileError(f"{where}.{name}: expected true/false or 0/1, got {json.dumps(value)}")
+        raise WorldFileError(f"{field}: expected true/false or 0/1, got {json.dumps(value)}")
     if name in UNBOUNDED_PARAMS and (value is None or value == math.inf):
         return math.inf
-    number = _number(value, f"{where}.{name}")
+    number = _number(value, field)
     if name in UNBOUNDED_PARAMS and number <= 0:
-        raise WorldFileError(f"{where}.{name}: must be > 0 (null or inf: unlimited), got {number}")
+        raise WorldFileError(f"{field}: must be > 0 (null or inf: unlimited), got {number}")
     if name in POSITIVE_PARAMS and number <= 0:
-        raise WorldFileError(f"{where}.{name}: must be > 0, got {number}")
+        raise WorldFileError(f"{field}: must be > 0, got {number}")
     if name in NON_NEGATIVE_PARAMS and number < 0:
-        raise WorldFileError(f"{where}.{name}: must be >= 0, got {number}")
+        raise WorldFileError(f"{field}: must be >= 0, got {number}")
     return number
 
 
@@ -83,8 +86,8 @@ def check_params(params: Params, where: str = "params") -> Params:
     return params
 
 
-def _world(raw: Any, i: int, params: Params, key) -> World:
-    where = f"world {i}"
+def _world(raw: Any, i: int, world_id: int, params: Params, key) -> World:
+    where = f"world {i}" if world_id == i else f"world {i} (id {world_id})"  # its position in the file, its name
     if not isinstance(raw, dict):
         raise WorldFileError(f"{where}: expected an object, got {json.dumps(raw)[:40]}")
     unknown = set(raw) - WORLD_FIELDS
@@ -186,8 +189,9 @@ def build(raw_worlds: list, params: Params, seed: int = 0) -> list[World]:
     radius); a world without a `noise_key` gets `noise.world_key(seed, id)`."""
     from .noise import world_key
 
-    keys = world_key(seed, world_ids(raw_worlds))
-    return [_world(w, i, params, keys[i]) for i, w in enumerate(raw_worlds)]
+    ids = world_ids(raw_worlds)
+    keys = world_key(seed, ids)
+    return [_world(w, i, int(ids[i]), params, keys[i]) for i, w in enumerate(raw_worlds)]
 
 
 def loads(text: str, base: Params = Params(), source: str = "world file", seed: int = 0) -> tuple[Params, list[World]]:

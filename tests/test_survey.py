@@ -232,13 +232,36 @@ def test_compare_summarises_changes_with_exit_status_1(tmp_path, capsys):
     capsys.readouterr()
     assert _run(tmp_path, "again", "--worlds", "8", "--compare", baseline)[0] == 1
     text = capsys.readouterr().out
-    assert f"2 of {len(rows)} rows differ: " in text and "reached 1" in text and "time_to_target 1" in text
+    assert f"2 of the {len(rows)} rows both tables hold differ: " in text
+    assert "reached 1" in text and "time_to_target 1" in text
     assert f"largest change: time_to_target at world={moved['world']}, mode={moved['mode']}: " in text
-    assert "(-2 s)" in text
+    assert "(-2 s)" in text and "only in" not in text
     assert _run(tmp_path, "tolerant", "--worlds", "8", "--compare", baseline, "--tolerance", "3")[0] == 1
-    assert "1 of" in capsys.readouterr().out  # the flipped outcome still counts
+    assert "1 of the" in capsys.readouterr().out  # the flipped outcome still counts
     assert _run(tmp_path, "same", "--worlds", "8", "--compare", str(out / "runs.csv"))[0] == 0
-    assert f"no difference in {len(rows)} rows" in capsys.readouterr().out
+    assert f"no difference in the {len(rows)} rows both tables hold" in capsys.readouterr().out
+
+
+def test_compare_against_a_baseline_of_another_size_counts_the_rows_of_one_table_apart(tmp_path, capsys):
+    """A run of 4 worlds against the 8-world baseline of the same seed: its 8 rows are the baseline's
+    first 8 and equal, the baseline's other 8 rows are counted as the baseline's only, none as changed;
+    the other way round, as this run's only."""
+    _, big = _run(tmp_path, "big", "--worlds", "8")
+    capsys.readouterr()
+    assert _run(tmp_path, "small", "--worlds", "4", "--compare", str(big / "runs.csv"))[0] == 1
+    lines = capsys.readouterr().out.splitlines()
+    assert "no difference in the 8 rows both tables hold" in lines
+    only = next(line for line in lines if "only in the baseline" in line)
+    assert only.startswith("8 rows only in the baseline: world=4, mode=orbital; world=5, mode=orbital; ")
+    assert only.endswith("; and 5 more") and not any("rows differ" in line for line in lines)
+    assert _run(tmp_path, "bigger", "--worlds", "8", "--compare", str(tmp_path / "small" / "runs.csv"))[0] == 1
+    text = capsys.readouterr().out
+    assert "no difference in the 8 rows both tables hold" in text and "8 rows only in this run: world=4" in text
+
+
+def test_resume_or_start_starts_afresh_where_there_is_nothing_to_resume(tmp_path):
+    status, out = _run(tmp_path, "fresh", "--worlds", "4", "--resume-or-start")
+    assert status == 0 and len(report.read_csv(str(out / "runs.csv"))) == 8
 
 
 def test_compare_summary_counts_columns_and_finds_the_largest_change():
@@ -248,17 +271,21 @@ def test_compare_summary_counts_columns_and_finds_the_largest_change():
     baseline = [row(0, "1", "10"), row(1, "1", "20"), row(2, "1", "30"), row(3, "0", "")]
     new = [row(0, "1", "10.2"), row(1, "1", "23"), row(2, "1", "25"), row(3, "1", "40")]
     diffs = report.differences(new, baseline)
-    assert report.compare_summary(diffs, 4).splitlines() == [
-        "3 of 4 rows differ: time_to_target 2, reached 1, success 1",
+    assert report.compare_summary(diffs).splitlines() == [
+        "3 of the 4 rows both tables hold differ: time_to_target 2, reached 1, success 1",
         "largest change: time_to_target at world=2, mode=orbital: 30 -> 25 (-5 s)"]
-    assert report.compare_summary(report.differences(new, baseline, time_tol=5), 4).splitlines() == [
-        "1 of 4 rows differ: reached 1, success 1", "largest change: reached at world=3, mode=orbital: 0 -> 1"]
+    assert report.compare_summary(report.differences(new, baseline, time_tol=5)).splitlines() == [
+        "1 of the 4 rows both tables hold differ: reached 1, success 1",
+        "largest change: reached at world=3, mode=orbital: 0 -> 1"]
     assert report.compare(new[1:], baseline) == ["world=1, mode=orbital: time_to_target 20 -> 23",
                                                  "world=2, mode=orbital: time_to_target 30 -> 25",
                                                  "world=3, mode=orbital: reached 0 -> 1",
                                                  "world=3, mode=orbital: success 0 -> 1",
                                                  "world=0, mode=orbital: missing from this run"]
-    assert report.compare_summary([], 4) == "no difference in 4 rows"
+    assert report.compare_summary(report.differences(new[1:], baseline)).splitlines()[-1] == \
+        "1 row only in the baseline: world=0, mode=orbital"
+    assert report.compare_summary(report.differences(baseline, baseline)) == "no difference in the 4 rows both tables hold"
+
 
 
 def _world_file(tmp_path, world=None, params=None, raw=None):
@@ -279,6 +306,8 @@ BAD_WORLDS = {
     "target inside": ({"start": [11, 11], "target": [18.2, 18], "obstacles": [[18, 18, 0.8]]},
                       "world 1: field 'obstacles[0]': the target"),
     "bad point": ({"start": [11], "target": [25, 25], "obstacles": []}, "world 1: field 'start'"),
+    "with an id": ({"id": 7, "start": [11, 11], "target": [25, 25], "obstacles": [[18, 18, -0.5]]},
+                   "world 1 (id 7): field 'obstacles[0]': radius must be > 0"),
 }
 
 
@@ -323,6 +352,8 @@ def test_bad_world_file_is_rejected_with_one_line(tmp_path, capsys, case):
     (["--processes", "2", "--coordinator", "localhost:1"], "not both"),
     (["--processes", "2", "--devices", "2"], "leave --devices out"),
     (["--processes", "2", "--worlds", "0"], "--worlds must be at least 1"),  # checked before starting any
+    (["--resume"], "--resume: no interrupted run in"),  # a mistyped --out would start the whole run afresh
+    (["--param", "rule2=maybe"], "rule2=maybe: expected true or false"),
 ])
 def test_bad_flags_are_rejected_with_one_line(tmp_path, capsys, argv, expect):
     _rejected(tmp_path, capsys, argv, expect)
