@@ -28,8 +28,14 @@ def _run(tmp_path, name, *flags):
     return status, out
 
 
-def test_same_seed_gives_byte_identical_runs_csv(tmp_path):
+def test_same_seed_gives_byte_identical_runs_csv(tmp_path, capsys):
+    capsys.readouterr()
     s1, a = _run(tmp_path, "a", "--worlds", "24", "--seed", "5")
+    lines = capsys.readouterr().out.splitlines()  # the paper's modes on its worlds: its numbers beside them
+    assert lines[0].startswith("24 worlds of the paper family, seed 5: obstacles=25 ")
+    assert "paper (§VI), beside orbital and reactive: success 100.0 % in every run" in lines
+    assert any(line.startswith("time gain orbital vs reactive (all worlds): ") and line.endswith("; paper 6.0 %")
+               for line in lines)
     s2, b = _run(tmp_path, "b", "--worlds", "24", "--seed", "5")
     s3, c = _run(tmp_path, "c", "--worlds", "24", "--seed", "6")
     assert s1 == s2 == s3 == 0

@@ -319,12 +319,19 @@ def test_help_lists_the_uncertainty_parameters_with_units():
         assert piece in text
 
 
-def test_a_noisy_survey_of_moving_obstacles_replays_its_failures(tmp_path):
+def test_a_noisy_survey_of_moving_obstacles_replays_its_failures(tmp_path, capsys):
     """failures.json of a noisy survey with moving obstacles carries each world's velocities, bounds and
-    noise key: run again from it, every failed world fails the same way, to the same numbers."""
+    noise key: run again from it, every failed world fails the same way, to the same numbers. The table's
+    first line says what ran (the family and its obstacles' speed), and the paper's numbers, which are of
+    standing obstacles perceived exactly, are not printed beside it."""
     flags = ["--modes", "orbital", "--no-progress", "--no-oracle"]
+    capsys.readouterr()
     first = _survey(tmp_path / "first", "--param", "obstacle_noise=0.1", "--param", "v_noise=0.05",
                     "--family-param", "obstacle_speed=0.1")
+    text = capsys.readouterr().out
+    assert text.splitlines()[0] == ("6 worlds of the paper family, seed 0: obstacles=25 r_min=0.3 r_max=0.8 "
+                                    "max_overlap=inf obstacle_speed=0.1* size=16")
+    assert "paper" not in text.split("\n", 1)[1].replace("paper family", "")
     with open(tmp_path / "first" / "failures.json", encoding="utf-8") as handle:
         failed = json.load(handle)["worlds"]
     assert failed and all("noise_key" in w and "bounds" in w and len(w["obstacles"][0]) == 5 for w in failed)
