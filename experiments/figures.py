@@ -21,6 +21,9 @@ from experiments._cli import Parser, UsageError, run_survey_quietly
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from orbital_jax import scenarios
+
+    named = ", ".join([*scenarios.SCENARIOS, *scenarios.TRAPS])
     p = Parser(prog="orbital-figures", description=__doc__.splitlines()[0])
     p.add_argument("--out", default="figures",
                    help="output folder (default figures, under the current working directory; "
@@ -31,8 +34,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--survey-worlds", type=int, default=None,
                    help="worlds of the survey run when --survey is not given (default 300, 32 with --quick)")
     p.add_argument("--animate", metavar="NAME",
-                   help="instead of the figures, an animated GIF of the run in scenario NAME (fig3, fig7, fig8, "
-                        "fig9, fig11, deep-u, wall-gap) into --out/animation_NAME.gif (default none)")
+                   help=f"instead of the figures, an animated GIF of the run in scenario NAME ({named}) into "
+                        "--out/animation_NAME.gif (default none)")
     p.add_argument("--worlds-file", metavar="FILE",
                    help="with --world: animate world I of this world file instead of a scenario (default none)")
     p.add_argument("--world", type=int, metavar="I", help="the index of the world in --worlds-file (default none)")

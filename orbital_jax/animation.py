@@ -31,14 +31,32 @@ def frame_periods(run_steps: Sequence[int], max_frames: int = MAX_FRAMES) -> np.
     return np.unique(np.append(np.arange(0, last + 1, stride), last))
 
 
+PANEL_WIDTH = 5.0  # inches of one panel's axes box (100 dpi: 500 px)
+TITLE_HEIGHT = 0.9  # inches above and below a panel's axes: its two-line title and the axis labels
+
+
+def panel_limits(run: Run) -> tuple:
+    """A panel's axis limits: the world, its circles of influence and the whole path, with room for the
+    robot's disc (R_R) at every pose of it, the last one in the target included."""
+    return world_limits(run.world, run.params, [run.path()], pad=float(run.params.robot_radius) + 0.2)
+
+
+def figure_size(limits: Sequence[tuple]) -> tuple[float, float]:
+    """(width, height) in inches of panels side by side, each PANEL_WIDTH wide: as tall as the tallest
+    panel's limits make its equal-aspect axes, so that no empty band lies above or below them."""
+    aspect = max((y1 - y0) / (x1 - x0) for (x0, x1), (y0, y1) in limits)
+    return PANEL_WIDTH * len(limits), PANEL_WIDTH * aspect + TITLE_HEIGHT
+
+
 def animate(runs: Sequence[Run], titles: Sequence[str], path: str, fps: float = 10.0,
             max_frames: int = MAX_FRAMES) -> str:
     """Write the runs (recorded rollouts of `plotting.simulate`) side by side as an animated GIF at
     `path`; returns `path`."""
-    fig = Figure(figsize=(5.0 * len(runs), 5.4), layout="constrained")
+    limits = [panel_limits(run) for run in runs]
+    fig = Figure(figsize=figure_size(limits), layout="constrained")
     axes = np.atleast_1d(fig.subplots(1, len(runs)))
     panels = []
-    for ax, run, title in zip(axes, runs, titles):
+    for ax, run, title, (xlim, ylim) in zip(axes, runs, titles, limits):
         moving = run.trajectory.obstacles is not None
         plot_world(ax, run.world, run.params, robot=False, influence=True, obstacles=not moving)
         pose = np.asarray(run.trajectory.pose)
@@ -48,7 +66,7 @@ def animate(runs: Sequence[Run], titles: Sequence[str], path: str, fps: float = 
                   ax.add_patch(Circle(row[:2], ri, fill=False, edgecolor="0.35", ls=(0, (4, 3)), lw=0.8, zorder=1)))
                  for row, ri in zip(np.asarray(run.world.obstacles)[valid],
                                     np.asarray(influence_radii(run.world, run.params))[valid])] if moving else []
-        finish_axes(ax, *world_limits(run.world, run.params, [run.path()], pad=0.4))
+        finish_axes(ax, xlim, ylim)
         radius = float(run.params.robot_radius)
         panels.append(dict(
             run=run, pose=pose, title=title, ax=ax, discs=discs, valid=valid,

@@ -28,6 +28,7 @@ from matplotlib.patches import Circle
 from . import plus
 from .perception import influence_radius
 from .simulate import noise_for, planner_for, rollout
+from .traces import traced
 from .types import Outcome, Params, Trajectory, World, num_steps_for, stack_worlds
 
 BATCH = 16  # runs per compiled batch (shorter lists are padded by repeating the last run)
@@ -37,7 +38,6 @@ DPI = 130
 ATTRACTION_COLOUR = "#1f77b4"
 AVOIDANCE_COLOUR = "#d62728"
 MODE_COLOURS = {"reactive": "#ff7f0e", "orbital": "#2ca02c"}
-TRACE_COUNT = {"batch": 0}  # incremented each time the batched rollout is traced (tests count compilations)
 
 
 # ---------------------------------------------------------------------------------------------------------
@@ -73,7 +73,7 @@ class Run:
 
 @partial(jax.jit, static_argnames=("num_steps", "planner", "noise"))
 def _batched_rollout(worlds: World, params: Params, num_steps: int, planner, noise):
-    TRACE_COUNT["batch"] += 1
+    traced("batch")
     return jax.vmap(lambda w, p: rollout(w, p, num_steps, record=True, planner=planner, noise=noise))(worlds, params)
 
 

@@ -395,10 +395,11 @@ def paper_setting(s: dict) -> bool:
 
 
 def summary_table(summary: dict) -> str:
-    """The terminal table: what ran on which worlds (`worlds_line`), one line per configuration, then the
-    paired comparisons; the paper's numbers beside the paper's configurations only (`paper_setting`)."""
+    """The terminal table: what ran on which worlds (`worlds_line`, when the summary says: summary.json's
+    `run`), one line per configuration, then the paired comparisons; the paper's numbers beside the
+    paper's configurations only (`paper_setting`)."""
     configs = summary["configs"]
-    lines = [worlds_line(summary),
+    lines = ([worlds_line(summary)] if "run" in summary else []) + [
              f"{'config':<28} {'worlds':>6} {'success':>8} {'reach':>8} {'collide':>8} {'timeout':>8} "
              f"{'T mean':>7} {'T med':>7} {'T p95':>7} {'path':>6} {'min clr':>7} {'pass.':>7} {'on pass.':>8} "
              f"{'SPL':>5}"]

@@ -26,6 +26,7 @@ import jax.numpy as jnp
 from . import control, motion, noise as noise_model, perception, planners
 from .planners import Sense
 from .metrics import fold_clearance, initial_metrics, outcome, update_metrics
+from .traces import traced
 from .types import Params, State, Trajectory, World
 
 
@@ -174,6 +175,7 @@ def rollout(world: World, params: Params, num_steps: int, record: bool = False, 
 
 @partial(jax.jit, static_argnames=("num_steps", "record", "planner", "noise"))
 def _rollout(world: World, params: Params, num_steps: int, record: bool, planner, noise):
+    traced("rollout")
     state = init_state(world, params, planner)
     if record:
         final, trajectory = jax.lax.scan(

@@ -25,6 +25,7 @@ from tqdm.auto import tqdm
 
 from . import neighbours
 from .metrics import outcome
+from .traces import traced
 from .simulate import finished, init_state, noise_for, planner_for, step
 from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, PLUS_MECHANISMS, Params, World, num_steps_for
 from .planners import dwa
@@ -71,9 +72,6 @@ def planner_of(mode: str) -> str:
 # outside every circle of influence (and world files check that no obstacle holds them). Configurations that
 # differ in them run on worlds built with their own values (`world_groups`).
 WORLD_PARAMS: tuple[str, ...] = ("robot_radius", "margin", "target_radius")
-
-TRACE_COUNT = {"chunk": 0}  # incremented each time the chunk kernel is traced (tests count compilations)
-
 
 @dataclasses.dataclass(frozen=True)
 class Config:
@@ -209,7 +207,7 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     `neighbours.Tiers`): the step reads candidate lists (only where `neighbours.supported`), and the slots
     refill every `lists.periods[0]` periods; None: every slot, every period, a refill every REFILL_EVERY.
     """
-    TRACE_COUNT["chunk"] += 1
+    traced("chunk")
     noise = noise_for(params, noise)
     if lists is not None and not neighbours.supported(planner, noise):
         raise ValueError("candidate lists serve the paper's planner without noise only (neighbours.supported)")

@@ -20,7 +20,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.text import Text  # noqa: E402
 
 from experiments import figures  # noqa: E402
-from orbital_jax import Params, paper_figures, plotting, report, scenarios, survey_plots  # noqa: E402
+from orbital_jax import Params, paper_figures, plotting, report, scenarios, survey_plots, traces  # noqa: E402
 from outputs import one_error_line  # noqa: E402
 
 EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_worlds.json")
@@ -33,13 +33,13 @@ def gallery(tmp_path_factory):
     """Run the quick gallery once, without --out, from an empty working directory: (output folder, exit
     status, printed lines, batch traces during it). The output folder is <working directory>/figures."""
     cwd = tmp_path_factory.mktemp("cwd")
-    traces = plotting.TRACE_COUNT["batch"]
+    traces = traces.count("batch")
     printed = io.StringIO()
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(printed):
         mp.chdir(cwd)
         status = figures.main(["--quick"])
     lines = printed.getvalue().splitlines()
-    return cwd / "figures", status, lines, plotting.TRACE_COUNT["batch"] - traces
+    return cwd / "figures", status, lines, traces.count("batch") - traces
 
 
 def test_exit_status_and_printed_paths(gallery):
@@ -154,17 +154,39 @@ def test_an_animation_has_a_frame_per_drawn_period_and_both_panels(tmp_path):
     assert [f.name for f in tmp_path.iterdir()] == ["a.gif"]  # no partial file left
 
 
+def _blank_rows(frame: np.ndarray) -> int:
+    """The longest run of rows of one colour (the background) in an image (rows, columns, channels)."""
+    plain = (frame == frame[:, :1]).all(axis=(1, 2))
+    longest = run = 0
+    for row in plain:
+        run = run + 1 if row else 0
+        longest = max(longest, run)
+    return longest
+
+
 def test_the_fig3_animation_has_its_frames_and_size(tmp_path, capsys):
     """`orbital-figures --animate fig3 --out DIR --frames 100`: one GIF of at least 100 frames (every k-th
-    period and the last), one 500 × 540 panel per mode."""
+    period and the last), a 500 px wide panel per mode, as tall as its world: no band of background rows
+    over a tenth of its height (fig. 3's world is about twice as wide as tall: the 500 × 540 panel it
+    had left a band of about a fifth above the axes and another below), and the robot's disc inside the
+    axes at every pose, at the target too."""
     from PIL import Image
+
+    from orbital_jax import animation
 
     assert figures.main(["--animate", "fig3", "--out", str(tmp_path), "--frames", "100"]) == 0
     path = tmp_path / "animation_fig3.gif"
     assert capsys.readouterr().out.strip() == str(path)
     with Image.open(path) as gif:
-        assert 100 <= gif.n_frames <= 101 and gif.size == (500, 540)
+        assert 100 <= gif.n_frames <= 101 and gif.size[0] == 500 and gif.size[1] < 400
+        assert _blank_rows(np.asarray(gif.convert("RGB"))) < 0.1 * gif.size[1]
     assert [f.name for f in tmp_path.iterdir()] == ["animation_fig3.gif"]
+    p = Params()
+    run, = plotting.simulate([(scenarios.fig3(p), p)])
+    (x0, x1), (y0, y1) = animation.panel_limits(run)
+    path_xy, r = run.path(), float(p.robot_radius)
+    assert (path_xy[:, 0] - r >= x0).all() and (path_xy[:, 0] + r <= x1).all()
+    assert (path_xy[:, 1] - r >= y0).all() and (path_xy[:, 1] + r <= y1).all()
 
 
 @pytest.mark.parametrize("argv, expect", [(["--animate", "fig4"], "no such scenario"),

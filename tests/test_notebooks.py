@@ -28,8 +28,7 @@ SMALL = {  # values substituted into each notebook's "parameters" cell
     "02_survey.ipynb": {"NUM_WORLDS": 64, "SWEEP_WORLDS": 32},
 }
 EXPECTED = {  # text each notebook must print
-    "01_one_world.ipynb": ["fig. 3, orbital", "fig. 3, reactive", "slalom, orbital", "no recompilation",
-                           "animation:"],
+    "01_one_world.ipynb": ["fig. 3, orbital", "fig. 3, reactive", "slalom, orbital", "animation:"],
     "02_survey.ipynb": ["64 worlds × 2 configs", "time gain orbital vs reactive", "failures:",
                         "32 worlds × 6 configs", "paired gain of orbital over reactive per margin"],
 }
@@ -119,3 +118,15 @@ def test_notebook_runs(name, kernel_env):
     text = _text(nb)
     for expected in EXPECTED[name]:
         assert expected in text, f"{name}: {expected!r} was not printed"
+    if name == "01_one_world.ipynb":
+        _check_compile_counts(text)
+
+
+def _check_compile_counts(text: str) -> None:
+    """Notebook 01's section 3: the twelve runs with changed parameters (an int margin among them) built
+    no program, and the count it prints is one that counts: the static change after them built one."""
+    runs, before, after, new = map(int, re.search(
+        r"programs compiled before these (\d+) runs: (\d+), after: (\d+) \((-?\d+) new\)", text).groups())
+    assert runs == 12 and before >= 2 and after == before and new == 0, (before, after)
+    static = int(re.search(r"num_steps \+ 1 \(static\): [\d.]+ s, programs compiled after it: (\d+)", text).group(1))
+    assert static == after + 1

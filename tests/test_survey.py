@@ -12,7 +12,7 @@ import pytest
 from experiments import survey as cli
 import jax.numpy as jnp
 
-from orbital_jax import Params, init_state, num_steps_for, report, rollout, step, survey, worlds
+from orbital_jax import Params, init_state, num_steps_for, report, rollout, step, survey, traces, worlds
 from orbital_jax.metrics import outcome
 from orbital_jax.types import OUTCOME_NAMES
 from orbital_jax.worldfile import dumps, iter_dumps, params_to_json, world_to_json
@@ -164,11 +164,11 @@ def test_survey_compiles_once_for_repeated_calls_with_the_same_shapes():
     configs = survey.make_configs(base, ["orbital", "reactive"])
     make = lambda idx: worlds.generate(0, idx, "sparse", 25, base)  # noqa: E731
     survey.run(make, 10, configs, num_steps_for(base), chunk=5, progress=False)
-    before = survey.TRACE_COUNT["chunk"]
+    before = traces.count("chunk")
     other = survey.make_configs(base.replace(margin=0.8, xi=0.2), ["orbital-no-rule2", "reactive"])
     for seed_configs in (configs, other):  # new param values and modes: traced leaves, no retrace
         survey.run(make, 10, seed_configs, num_steps_for(base), chunk=5, progress=False)
-    assert survey.TRACE_COUNT["chunk"] == before
+    assert traces.count("chunk") == before
 
 
 def test_a_small_run_sized_for_the_survey_reuses_its_program_with_the_same_results():
@@ -178,9 +178,9 @@ def test_a_small_run_sized_for_the_survey_reuses_its_program_with_the_same_resul
     configs = survey.make_configs(base, ["orbital", "reactive"])
     make = lambda idx: worlds.generate(0, idx, "sparse", 25, base)  # noqa: E731
     whole = survey.run(make, 10, configs, num_steps_for(base), chunk=5, progress=False)
-    before = survey.TRACE_COUNT["chunk"]
+    before = traces.count("chunk")
     one = survey.run(make, 1, configs, num_steps_for(base), chunk=5, progress=False, sized_for=10)
-    assert survey.TRACE_COUNT["chunk"] == before  # no new program (1 world alone runs 2 slots, not 10)
+    assert traces.count("chunk") == before  # no new program (1 world alone runs 2 slots, not 10)
     for name in one:
         np.testing.assert_array_equal(one[name], whole[name][:, :1], err_msg=name)
 

@@ -11,7 +11,7 @@ import os
 import pytest
 
 from experiments import survey as cli
-from orbital_jax import campaign, report, survey
+from orbital_jax import campaign, report, traces
 from orbital_jax.report import SURVEY_FILES, SURVEY_OUTPUTS
 
 WORLDS = ["--worlds", "6", "--chunk", "6", "--modes", "orbital", "--no-progress"]
@@ -188,10 +188,10 @@ def test_bad_world_ids_are_rejected(tmp_path, capsys, ids, expect):
 def test_a_family_sweep_point_equals_a_run_with_that_family_param(tmp_path):
     """One command, every point on its own worlds: a point gives the rows of a --family-param run."""
     flags = WORLDS[:4] + ["--modes", "orbital,reactive", "--no-progress"]
-    traced = survey.TRACE_COUNT["chunk"]
+    traced = traces.count("chunk")
     assert cli.main(["--out", str(tmp_path / "sweep"), *flags, "--family-sweep", "max_overlap=0,0.5,inf",
                      "--family-sweep", "robot_radius=0.6,0.8"]) == 0
-    assert survey.TRACE_COUNT["chunk"] - traced <= 1  # the six points share one compiled program
+    assert traces.count("chunk") - traced <= 1  # the six points share one compiled program
     assert cli.main(["--out", str(tmp_path / "one"), *flags, "--family-param", "max_overlap=0.5",
                      "--family-param", "robot_radius=0.6"]) == 0
     rows = report.read_csv(str(tmp_path / "sweep" / "runs.csv"))
