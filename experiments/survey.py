@@ -26,7 +26,7 @@ FAMILY_KEYS = ("obstacles", "r_min", "r_max", "max_overlap", "obstacle_speed", "
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from orbital_jax.survey import MODES
+    from orbital_jax.modes import MODES
     from orbital_jax.types import PARAM_NAMES
     from orbital_jax.worlds import FAMILIES
 
@@ -55,6 +55,11 @@ def build_parser() -> argparse.ArgumentParser:
                         "stream (a world file's world of id i too); also seeds the bootstrap (default 0)")
     p.add_argument("--modes", default="orbital,reactive",
                    help=f"comma-separated configurations, of: {', '.join(MODES)} (default orbital,reactive)")
+    p.add_argument("--planner", action="append", default=[], metavar="[NAME=]MODULE:ATTRIBUTE",
+                   help="make NAME a mode run by a planner of your own (docs/planners.md): MODULE:ATTRIBUTE (an "
+                        "importable module) or path/to/file.py:ATTRIBUTE, ATTRIBUTE a planner object or a callable "
+                        "that builds one from the params; NAME defaults to ATTRIBUTE; add NAME to --modes. Planners "
+                        "that installed packages publish (entry points orbital_jax.planners) are modes by their name")
     p.add_argument("--pair", action="append", default=[], metavar="A:B",
                    help="compute the paired time gain 1 − T_A/T_B of mode A over mode B (both in --modes) on "
                         "the worlds both reach; several --pair flags for several pairs (default: each "
@@ -67,8 +72,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--chunk", type=int, default=1024, help="worlds per compiled chunk (default 1024)")
     p.add_argument("--slots", type=int, default=256,
                    help="jobs (world × config) run side by side on each device (default 256)")
-    p.add_argument("--min-slots", type=int, default=128,
-                   help="halve the slots down to this many as a chunk's queue runs dry (default 128)")
+    p.add_argument("--min-slots", type=int, default=0,
+                   help="halve the slots down to this many as a chunk's queue runs dry (default 0: half the "
+                        "slots when a process runs at least 20 000 jobs, else no halving: each width is a copy of "
+                        "the loop to compile)")
     p.add_argument("--devices", type=int, default=0,
                    help="devices to shard the worlds over (default 0: all; on a CPU, one per core)")
     p.add_argument("--x64", action="store_true", help="run in float64 (default float32)")
@@ -154,7 +161,7 @@ def _configure(args):
     """Validate every flag and input; returns the campaign.Plan the run needs. Nothing is written here."""
     from orbital_jax import Params, worlds
     from orbital_jax.campaign import make_plan
-    from orbital_jax.survey import MODES
+    from orbital_jax.modes import MODES
     from orbital_jax.worldfile import check_params, parse, read
 
     given = [f"--{k}" for k in RANDOM_WORLD_DEFAULTS if getattr(args, k) is not None]
@@ -171,8 +178,9 @@ def _configure(args):
         raise UsageError(f"--obstacles must be at least 1, got {args.obstacles}")
     if args.chunk < 1:
         raise UsageError(f"--chunk must be at least 1, got {args.chunk}")
-    if args.slots < 1 or args.min_slots < 1:
-        raise UsageError(f"--slots and --min-slots must be at least 1, got {args.slots} and {args.min_slots}")
+    if args.slots < 1 or args.min_slots < 0:
+        raise UsageError(f"--slots must be at least 1 and --min-slots at least 0, got {args.slots} and "
+                         f"{args.min_slots}")
     if args.lists not in ("auto", "off") and not (args.lists.isdigit() and int(args.lists) >= 1):
         raise UsageError(f"--lists {args.lists}: expected auto, off or a capacity of at least 1")
     import jax
@@ -185,7 +193,13 @@ def _configure(args):
         raise UsageError(f"--seed must be in [0, 2**32), got {args.seed}")
     if args.family not in worlds.FAMILIES:
         raise UsageError(f"--family {args.family!r}: choose one of {', '.join(worlds.FAMILIES)}")
+    from orbital_jax import modes as catalogue
+
+    for text in args.planner:  # before the modes are read: they may name these planners
+        catalogue.add_planner(*catalogue.parse_planner(text))
     modes = [m.strip() for m in args.modes.split(",") if m.strip()]
+    for mode in modes:
+        catalogue.installed_planner(mode)  # a planner an installed package publishes under that name
     args.pairs = [_pair(text, modes) for text in args.pair]
     if len(set(args.pairs)) < len(args.pairs):
         raise UsageError("--pair: a pair is given twice")
@@ -211,11 +225,29 @@ def _configure(args):
     else:
         plan = make_plan(base, modes, sweep, [(p, robot, _make_family(args, p)) for p, robot in points], args.seed,
                          num_worlds=args.worlds)
+    for config in plan.configs:  # a planner of the user's: one line if it fails, before any work
+        if config.planner in catalogue.PLUGINS:
+            _check_planner(config, plan.world_chunk(np.arange(1), 0))
     if plan.moving and args.oracle and not args.local_share:  # the oracle's paths avoid standing obstacles
         print("orbital-survey: note: obstacles move: the shortest-path oracle (passable, shortest_path, SPL) "
               "assumes standing obstacles and is skipped", file=sys.stderr)
         args.oracle = False
     return plan
+
+
+def _check_planner(config, batch) -> None:
+    """One period of a user's planner traced (nothing runs) on the first world: a planner that fails there
+    is one error line naming it, not a traceback from inside the compiled survey."""
+    import jax
+
+    from orbital_jax import planners, simulate
+
+    world = jax.tree.map(lambda a: np.asarray(a)[0], batch)
+    try:
+        simulate.check_planner(planners.resolve(config.planner, config.params), world, config.params)
+    except Exception as error:  # the user's code: whatever it raises is reported, in one line
+        first = str(error).strip().splitlines()[0] if str(error).strip() else ""
+        raise UsageError(f"--planner {config.mode}: one period fails ({type(error).__name__}: {first})") from None
 
 
 def _options(args):
@@ -324,7 +356,7 @@ def _survey(args, plan, local=None) -> int:
     import jax
 
     from orbital_jax import campaign, report
-    from orbital_jax.timeline import mark
+    from orbital_jax.timeline import mark, since_start
 
     options = _options(args)
     started = time.perf_counter()
@@ -347,8 +379,8 @@ def _survey(args, plan, local=None) -> int:
     checkpoint.finish()  # the outputs are whole: the finished chunks are no longer needed
     print(report.summary_table(summary))
     print(report.params_line(plan))
-    print(f"{plan.num_worlds} worlds × {len(plan.configs)} configs in {wall:.1f} s (compiling "
-          f"{summary['run']['compile_s']:.1f} s of it); outputs in {args.out}/")
+    print(f"{plan.num_worlds} worlds × {len(plan.configs)} configs in {since_start():.1f} s, the whole command "
+          f"(compiling {summary['run']['compile_s']:.1f} s of it); outputs in {args.out}/")
     if args.compare:
         new = report.read_csv(written[0])
         found = report.differences(new, report.read_csv(args.compare), time_tol=args.tolerance)
@@ -399,6 +431,11 @@ def main(argv=None) -> int:
                 args.processes = 1 if given else parallel.default_processes(
                     plan.num_worlds * len(plan.configs), plan.num_worlds * len(plan.groups) * args.oracle)
             cores = parallel.local_cores(args.processes) if args.processes > 1 else None
+            if not args.min_slots:  # each process's share of the jobs decides
+                from orbital_jax.survey import default_min_slots
+
+                share = -(-plan.num_worlds // max(args.processes, args.num_processes))
+                args.min_slots = default_min_slots(share * len(plan.configs), args.slots)
             mark("input checked")
             if args.resume and not args.local_share:  # another configuration: refused before any work
                 from orbital_jax.campaign import fingerprint

@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 
 from . import control, motion, noise as noise_model, perception, planners
-from .planners import Sense
+from .planners.base import Sense
 from .metrics import fold_clearance, initial_metrics, outcome, update_metrics
 from .traces import traced
 from .types import Params, State, Trajectory, World
@@ -44,6 +44,17 @@ def noise_for(params: Params, noise=None) -> noise_model.Noise:
     """The perturbations a run with `params` computes (`noise.Noise`): `noise` itself, or by default those
     `params` may switch on (`noise.resolve`; a tracer counts as on)."""
     return noise_model.resolve(params) if noise is None else noise
+
+
+def check_planner(planner, world: World, params: Params) -> None:
+    """Trace `planner`'s first period on one world without running it (`jax.eval_shape`): whatever its
+    `init`, `remap` or `act` raises is raised here; a `Decision` of the wrong shape is a ValueError."""
+    state = init_state(world, params, planner)
+    new = jax.eval_shape(lambda s: step(s, world, params, planner), state)
+    if jax.tree.structure(new) != jax.tree.structure(state) or any(
+            a.shape != b.shape for a, b in zip(jax.tree.leaves(new), jax.tree.leaves(state))):
+        raise ValueError("its memory or command changes shape in a period: act must return a Decision of "
+                         "scalars per world and a memory shaped as init's")
 
 
 def init_state(world: World, params: Params, planner=None) -> State:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import dataclasses
 import functools
-import itertools
 import time
 from functools import partial
 from typing import Callable, Mapping, Sequence
@@ -27,108 +26,10 @@ from . import neighbours
 from .metrics import outcome
 from .traces import traced
 from .simulate import finished, init_state, noise_for, planner_for, step
-from .types import FLAG_NAMES, OUTCOME_NAMES, PARAM_NAMES, PLUS_MECHANISMS, Params, World, num_steps_for
-from .planners import dwa
-
-# Named configurations: Params overrides on top of the run's base params.
-# The plus modes turn every mechanism of orbital-plus on (`PLUS_MECHANISMS`).
-PLUS = {name: True for name in PLUS_MECHANISMS}
-
-MODES: dict[str, dict[str, bool]] = {
-    "orbital": {"orbital": True},
-    "reactive": {"orbital": False},
-    "orbital-no-rule2": {"orbital": True, "rule2": False},
-    "orbital-no-rule3": {"orbital": True, "rule3": False},
-    "reactive-no-rule2": {"orbital": False, "rule2": False},
-    "reactive-no-rule3": {"orbital": False, "rule3": False},
-    "orbital-rule1-centre": {"orbital": True, "rule1_edge": False},
-    "orbital-rule2-overlap": {"orbital": True, "rule2": True, "rule2_overlap": True},
-    "reactive-rule2-overlap": {"orbital": False, "rule2": True, "rule2_overlap": True},
-    "orbital-free-attraction": {"orbital": True, "attraction_saturated": False},
-    "reactive-free-attraction": {"orbital": False, "attraction_saturated": False},
-    "orbital-constant-avoidance": {"orbital": True, "avoidance_constant_speed": True},
-    "reactive-constant-avoidance": {"orbital": False, "avoidance_constant_speed": True},
-    "orbital-plus": {"orbital": True, **PLUS},
-    "reactive-plus": {"orbital": False, **PLUS},
-    # The ablations of orbital-plus: one mechanism off in turn (paired with the same reactive-plus one).
-    **{f"{activation}-plus-no-{name.replace('_', '-')}": {"orbital": activation == "orbital", **PLUS, name: False}
-       for name in PLUS_MECHANISMS for activation in ("orbital", "reactive")},
-    # The classic planners beside the limit cycles (`planners.apf`, `planners.dwa`).
-    "apf": {},
-    "dwa": {},
-    "dwa-pythonrobotics": dwa.PYTHONROBOTICS,
-}
-
-# The planner family of each mode (`planners.FAMILIES`); the modes not listed are the orbital planner's.
-PLANNER_OF: dict[str, str] = {"apf": "apf", "dwa": "dwa", "dwa-pythonrobotics": "dwa"}
-
-
-def planner_of(mode: str) -> str:
-    """The planner family that runs `mode` (`PLANNER_OF`, else the orbital planner)."""
-    return PLANNER_OF.get(mode, "orbital")
-
-# Params fields read when a world is built rather than while it runs: the default target radius of a world
-# that gives none, and the robot radius and margin with which the families keep the start and the target
-# outside every circle of influence (and world files check that no obstacle holds them). Configurations that
-# differ in them run on worlds built with their own values (`world_groups`).
-WORLD_PARAMS: tuple[str, ...] = ("robot_radius", "margin", "target_radius")
-
-@dataclasses.dataclass(frozen=True)
-class Config:
-    """One evaluated configuration: a mode name, the sweep values of its grid point, its Params and its
-    planner family (`PLANNER_OF`)."""
-
-    mode: str
-    sweep: tuple[tuple[str, float], ...]
-    params: Params
-    planner: str = "orbital"
-
-    @property
-    def name(self) -> str:
-        """The mode and its sweep values, as the survey's tables label it: `orbital dt=0.05`."""
-        return self.mode + "".join(f" {k}={v:.10g}" for k, v in self.sweep)
-
-
-def make_configs(base: Params, modes: Sequence[str], sweep: Mapping[str, Sequence[float]] = {}) -> list[Config]:
-    """Every mode at every point of the sweep grid (the product of the sweep values). A sweep key that a
-    mode sets (e.g. `orbital`), a repeated mode or a repeated sweep value is an error: it would give
-    configurations that are not what their names say, or two of the same name."""
-    unknown = [m for m in modes if m not in MODES]
-    if unknown:
-        raise ValueError(f"unknown mode {unknown[0]!r}; choose from {', '.join(MODES)}")
-    if not modes:
-        raise ValueError("no mode given")
-    repeated = [m for m in set(modes) if list(modes).count(m) > 1]
-    if repeated:
-        raise ValueError(f"mode {repeated[0]!r} is given twice")
-    bad = [k for k in sweep if k not in PARAM_NAMES]
-    if bad:
-        raise ValueError(f"unknown parameter {bad[0]!r} in --sweep")
-    for key, values in sweep.items():
-        setters = [m for m in modes if key in MODES[m]]
-        if setters:
-            raise ValueError(f"--sweep {key}: the mode {setters[0]!r} sets it; sweep other fields, or pick modes")
-        if len(set(values)) < len(values) or not len(values):
-            raise ValueError(f"--sweep {key}: needs distinct values, got {', '.join(map(str, values))}")
-    keys = list(sweep)
-    configs = []
-    for values in itertools.product(*(sweep[k] for k in keys)):
-        point = tuple(zip(keys, values))
-        for mode in modes:
-            configs.append(Config(mode, point, base.replace(**dict(point), **MODES[mode]),
-                                  planner_of(mode)))
-    return configs
-
-
-def world_groups(configs: Sequence[Config]) -> list[list[int]]:
-    """The configurations' indices grouped by their `WORLD_PARAMS` values (groups in order of first
-    appearance): each group runs on worlds built with its own values, as a run with those values as its
-    base params would. Without a sweep over one of them there is a single group."""
-    groups: dict[tuple, list[int]] = {}
-    for c, config in enumerate(configs):
-        groups.setdefault(tuple(float(getattr(config.params, k)) for k in WORLD_PARAMS), []).append(c)
-    return list(groups.values())
-
+from .types import OUTCOME_NAMES, Params, World
+# The catalogue of modes and configurations, read through this module too (survey.MODES, survey.make_configs).
+from .modes import (MODES, PLANNER_OF, PLUS, WORLD_PARAMS, Config, horizon, make_configs,  # noqa: F401
+                    planner_of, stack_params, world_groups)
 
 def planner_groups(configs: Sequence[Config]) -> dict:
     """The configurations' indices grouped by the planner each runs (`simulate.planner_for` of its
@@ -137,20 +38,6 @@ def planner_groups(configs: Sequence[Config]) -> dict:
     for c, config in enumerate(configs):
         groups.setdefault(planner_for(config.params, config.planner), []).append(c)
     return groups
-
-
-def horizon(configs: Sequence[Config]) -> int:
-    """The static number of periods that lets every configuration run to its own t_max at its own dt."""
-    return num_steps_for(stack_params(configs, np.float64))
-
-
-def stack_params(configs: Sequence[Config], dtype) -> Params:
-    """The configurations as one Params pytree with a leading axis (flags bool, the rest `dtype`)."""
-    columns = {}
-    for name in PARAM_NAMES:
-        values = [getattr(c.params, name) for c in configs]
-        columns[name] = np.asarray(values, dtype=bool if name in FLAG_NAMES else dtype)
-    return Params(**columns)
 
 
 def _gather(tree, index):
@@ -186,6 +73,20 @@ def slot_widths(slots: int, min_slots: int | None = None) -> tuple[int, ...]:
     while widths[-1] // 2 >= max(slots if min_slots is None else min_slots, 1):
         widths.append(widths[-1] // 2)
     return tuple(widths)
+
+
+# Jobs a process runs from which halving the slots pays (`default_min_slots`): each narrower width is a
+# copy of the loop in the program, which doubled the default survey's compile (3.8 → 7.6 s cold on 2 cores)
+# and its load from the persistent cache (0.7 → 1.4 s), while the saving is per chunk: none measurable at
+# 8000 jobs, 0.7–1.3 s of 8 s at 40 000 (`orbital-survey --no-oracle --processes 1 --worlds 20000
+# --min-slots 128`, then 256, twice each, warm: README "Speed").
+HALVING_FROM_JOBS = 20_000
+
+
+def default_min_slots(jobs: int, slots: int) -> int:
+    """The `min_slots` of a process that runs `jobs` jobs: half the slots from HALVING_FROM_JOBS jobs on,
+    else `slots` (no halving: one width, one copy of the loop)."""
+    return max(slots // 2, 1) if jobs >= HALVING_FROM_JOBS else slots
 
 
 @partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots", "planner", "noise", "lists"))

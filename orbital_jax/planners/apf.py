@@ -24,7 +24,7 @@ import jax.numpy as jnp
 from .. import control, trig
 from ..safe import safe_divide, safe_hypot
 from ..types import Params, State, World
-from . import Decision, Sense, nearest
+from .base import Decision, Sense, nearest
 
 # The gap at which the repulsion stops growing [m]: inside an obstacle (ρ ≤ 0) the force stays finite and
 # keeps pointing outward.

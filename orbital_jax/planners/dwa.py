@@ -25,7 +25,6 @@ limits and gains are traced.
 from __future__ import annotations
 
 import dataclasses
-import math
 
 import jax
 import jax.numpy as jnp
@@ -35,19 +34,7 @@ from .. import selection, trig
 from ..perception import influence_radius
 from ..safe import safe_hypot
 from ..types import Params, State, World
-from . import Decision, Sense, nearest
-
-# The parameters of PythonRobotics' dynamic_window_approach.py (its `Config`): max speed 1.0 m/s, min
-# −0.5 m/s, max yaw rate 40°/s, max acceleration 0.2 m/s², max yaw acceleration 40°/s², resolutions
-# 0.01 m/s and 0.1°/s, period and prediction step 0.1 s, horizon 3.0 s, cost gains 0.15 / 1.0 / 1.0, the
-# stuck-escape threshold 0.001 m/s. Its robot radius (1.0 m) is not taken: the robot is the world's.
-PYTHONROBOTICS: dict[str, float] = {
-    "v_max": 1.0, "dwa_v_min": -0.5, "w_max": math.radians(40.0), "dwa_accel": 0.2,
-    "dwa_yaw_accel": math.radians(40.0), "dwa_v_resolution": 0.01, "dwa_w_resolution": math.radians(0.1),
-    "dt": 0.1, "dwa_step": 0.1, "dwa_horizon": 3.0, "dwa_heading_gain": 0.15, "dwa_speed_gain": 1.0,
-    "dwa_clearance_gain": 1.0, "dwa_stuck_speed": 0.001,
-}
-
+from .base import Decision, Sense, nearest
 
 @dataclasses.dataclass(frozen=True)
 class DynamicWindow:

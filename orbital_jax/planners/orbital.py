@@ -18,7 +18,7 @@ import numpy as np
 from .. import control, orbital, perception, plus, selection
 from ..safe import safe_divide
 from ..types import PLUS_MECHANISMS, Geometry, Params, State, World
-from . import Decision, Sense
+from .base import Decision, Sense
 
 
 @jax.tree_util.register_dataclass
