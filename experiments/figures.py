@@ -62,7 +62,7 @@ def _animated_scene(args):
     """(name, world, base params) of --animate or --worlds-file/--world, None for the figures; the modes
     are checked too. Bad input is a UsageError (or a WorldFileError, a ValueError)."""
     from orbital_jax import Params, scenarios, worldfile
-    from orbital_jax.survey import MODES
+    from orbital_jax.modes import MODES
 
     if args.world is not None and not args.worlds_file or args.worlds_file and args.world is None:
         raise UsageError("--worlds-file and --world go together")

@@ -41,7 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check(args) -> None:
-    from orbital_jax.survey import MODES as ALL_MODES
+    from orbital_jax.modes import MODES as ALL_MODES
     from orbital_jax.worlds import FAMILIES as ALL_FAMILIES
 
     if args.worlds < 1 or args.pythonrobotics_worlds < 0:

@@ -52,7 +52,7 @@ def ablation(args) -> str:
 
 
 def _check(args) -> None:
-    from orbital_jax.survey import MODES as ALL_MODES
+    from orbital_jax.modes import MODES as ALL_MODES
     from orbital_jax.worlds import FAMILIES
 
     if args.worlds < 1:

@@ -126,7 +126,7 @@ def animate_modes(world, base, modes: Sequence[str], path: str, max_frames: int 
     """The run of `world` under each of `modes` (survey modes over the params `base`), side by side,
     into the GIF `path`."""
     from .plotting import describe, simulate
-    from .survey import MODES, planner_of
+    from .modes import MODES, planner_of
 
     runs = simulate([(world, base.replace(**MODES[m]), planner_of(m)) for m in modes])
     titles = [f"{m}: {describe(r)}" for m, r in zip(modes, runs)]

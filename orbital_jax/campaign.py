@@ -13,11 +13,13 @@ import hashlib
 import math
 import os
 import sys
+import time
 from typing import Callable, Sequence
 
 import jax
 import numpy as np
 
+from . import compile_cache
 from .types import Params, World
 
 
@@ -184,9 +186,14 @@ def end_warnings(plan: Plan, oracle: bool = False) -> list[str]:
 def fingerprint(plan: Plan, options: Options, processes: int | None = None) -> dict:
     """What makes a run's results what they are (`checkpoint`): a resume must match it. `processes`:
     the process count it runs as (default this run's)."""
+    from .modes import PLUGINS
     from .worldfile import params_to_json
 
-    return {"seed": plan.seed, "worlds": plan.num_worlds, "worlds_file": plan.worlds_file_hash,
+    # The user's planners by where they came from; absent without one, so that a run of the built-in
+    # planners keeps the fingerprint it always had (its checkpoints resume).
+    plugins = {c.planner: PLUGINS[c.planner] for c in plan.configs if c.planner in PLUGINS}
+    return {**({"planners": plugins} if plugins else {}),
+            "seed": plan.seed, "worlds": plan.num_worlds, "worlds_file": plan.worlds_file_hash,
             "families": [repr(f) for f in plan.families], "configs": [c.name for c in plan.configs],
             "params": [params_to_json(c.params) for c in plan.configs], "horizon_steps": plan.num_steps,
             "dtype": np.dtype(options.dtype).name, "chunk": options.chunk,
@@ -217,6 +224,11 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
     from .timeline import mark
 
     width = sum(len(block) for block in blocks)
+    oracle_compile = None
+    if options.oracle:  # compiled (or loaded) beside the first chunk's programs
+        from .oracle import compile_in_background
+
+        oracle_compile = compile_in_background()
     table, resumed, chunks, computed = {}, 0, 0, 0
     bar = tqdm(total=width * len(plan.groups), unit="world", disable=not progress, desc="survey")
     for g, members in enumerate(plan.groups):
@@ -227,9 +239,13 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
                 stored = checkpoint.load(g, int(piece[0]), len(piece))
                 if stored is None:
                     stats = {}
+                    first = not computed  # its phases carry the loading of the compiled programs
+                    if first:
+                        say(progress, "compiling the survey's programs (a first run compiles them, later runs "
+                                      "load them from the cache)…")
+                        hits, began = compile_cache.loaded(), time.perf_counter()
                     # built once, for the run and for the oracle (the oracle used to build them again)
                     batch = jax.tree.map(np.asarray, plan.world_chunk(piece, g))
-                    first = not computed  # its phases carry the loading of the compiled programs
                     if first:
                         mark("first chunk: worlds built")
                     part = run(slicer(batch), len(piece),
@@ -239,7 +255,13 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
                                lists=plan.list_capacities(g, options.lists))
                     if first:
                         mark("first chunk: run")
+                        how = "loaded from the cache" if compile_cache.loaded() > hits else "compiled"
+                        say(progress, f"programs {how}; the first chunk ran in {time.perf_counter() - began:.1f} s")
                     if options.oracle:
+                        if oracle_compile.is_alive():
+                            say(progress, "waiting for the shortest-path oracle's search to compile (a first run "
+                                          "compiles it, later runs load it)…")
+                            oracle_compile.join()
                         part |= _oracle(batch, float(plan.group_params(g).robot_radius), len(members))
                         if first:
                             mark("first chunk: oracle")
@@ -265,6 +287,14 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
     return table
 
 
+def say(progress: bool, text: str) -> None:
+    """A phase line on the terminal (stderr, above the progress bar), when the run shows its progress."""
+    if progress:
+        from tqdm.auto import tqdm
+
+        tqdm.write(f"orbital-survey: {text}", file=sys.stderr)
+
+
 class ProcessesFailed(RuntimeError):
     """A local process of `run_plan(..., local=...)` failed; `status` is its exit status."""
 
@@ -285,7 +315,8 @@ def run_share(plan: Plan, options: Options, out: str, rank: int, count: int) -> 
     checkpoint = Checkpoint(out, fingerprint(plan, options, count), rank)
     checkpoint.join()
     load, share = {}, world_share(plan.num_worlds, count, rank)
-    results = _run_groups(plan, [share], options, False, load, checkpoint)
+    # process 0 shows its share's progress and phases: the parent has nothing to show until they end
+    results = _run_groups(plan, [share], options, options.progress and rank == 0, load, checkpoint)
     checkpoint.record_compile(load.get("compile_s", 0.0))
     if rank == 0:  # beside its share, with its compiled program: the parent would load one afresh
         checkpoint.record("fig11", {"gain": fig11_gain(plan, options, sized_for=len(share))})

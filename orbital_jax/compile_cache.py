@@ -31,11 +31,28 @@ def cache_dir(disabled: bool = False, environ: Mapping[str, str] = os.environ) -
     return os.path.join(base, "orbital_jax", "xla")
 
 
+_HITS = [0]  # programs this process loaded from the persistent cache (JAX's monitoring events)
+_LISTENING = []
+
+
+def loaded() -> int:
+    """How many programs this process has loaded from the persistent cache so far (0 before `enable`)."""
+    return _HITS[0]
+
+
+def _count(event: str, **_) -> None:
+    if event == "/jax/compilation_cache/cache_hits":
+        _HITS[0] += 1
+
+
 def enable(disabled: bool = False) -> str | None:
     """Point JAX at `cache_dir(disabled)` (or turn its cache off) before the first compilation; programs
     that compile in under half a second are not stored. Returns the folder."""
     import jax
 
+    if not _LISTENING:
+        jax.monitoring.register_event_listener(_count)
+        _LISTENING.append(True)
     path = cache_dir(disabled)
     if path is None:
         jax.config.update("jax_enable_compilation_cache", False)

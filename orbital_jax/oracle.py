@@ -39,6 +39,7 @@ candidate edges (A* visits few nodes).
 from __future__ import annotations
 
 import heapq
+import threading
 from typing import NamedTuple
 
 import numpy as np
@@ -47,6 +48,22 @@ from .types import World
 
 TWO_PI = 2.0 * np.pi
 RELATIVE_TOLERANCE = 1e-9  # ε / world length scale, see the module docstring
+
+
+def compile_in_background() -> threading.Thread:
+    """Compile the batch search (or load it from Numba's cache) in a thread: a survey starts it before its
+    first chunk, whose JAX programs compile beside it (XLA and LLVM release the GIL), instead of after
+    them. `shortest_paths` called meanwhile waits for it (Numba's compiler lock)."""
+    world = np.zeros((1, 2)), np.ones((1, 2)), np.zeros((1, 1, 3)), np.zeros((1, 1), bool), np.zeros(1)
+
+    def compile_search():
+        from .tangent_search import lengths  # imports Numba, in this thread too
+
+        lengths(*world)
+
+    thread = threading.Thread(target=compile_search, name="orbital-jax-oracle-compile", daemon=True)
+    thread.start()
+    return thread
 
 
 def shortest_paths(worlds: World, robot_radius: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -17,7 +17,8 @@ from typing import Sequence
 import numpy as np
 
 from .stats import paired_gain, summarise
-from .survey import PLANNER_OF, Config
+from .modes import PLANNER_OF
+from .survey import Config
 
 OUTCOME_COLUMNS = ("reached", "collided", "timed_out", "success")
 NUMBER_COLUMNS = ("time_to_target", "collision_time", "path_length", "min_clearance", "switches",
@@ -38,9 +39,11 @@ def config_summaries(configs: Sequence[Config], results: dict, groups: Sequence[
                      families: Sequence) -> dict:
     """summary.json's `configs`: each configuration's mode, planner, sweep point, params and statistics
     (`stats.summarise`), and the world family (`worlds.Family`, None for a world file) of its group."""
+    from .modes import PLUGINS
     from .worldfile import params_to_json
 
     out = {config.name: {"mode": config.mode, "planner": config.planner, "sweep": dict(config.sweep),
+                         **({"planner_source": PLUGINS[config.planner]} if config.planner in PLUGINS else {}),
                          "params": params_to_json(config.params), **summarise(results, c)}
            for c, config in enumerate(configs)}
     for group, family in zip(groups, families):
@@ -133,7 +136,7 @@ def strict_json(value):
 def params_line(plan) -> str:
     """The effective base params of a plan for the terminal: every field (those the modes set left out),
     `*` on those that differ from the defaults; swept fields named."""
-    from .survey import MODES
+    from .modes import MODES
     from .types import Params
     from .worldfile import params_to_json
 

@@ -138,7 +138,7 @@ def plot_outcome_rates(ax, summary: dict) -> None:
 
 def _config_params(name: str, base: Params) -> Params | None:
     """Params of a summary config name ('mode' or 'mode key=value ...') on top of the file's params."""
-    from .survey import MODES
+    from .modes import MODES
 
     mode, *points = name.split()
     if mode not in MODES:
@@ -178,7 +178,7 @@ def failing_runs(failures: tuple, limit: int = 6) -> list[tuple[dict, str, str, 
         for k in order:
             if queues[k] and len(picked) < limit:
                 picked.append(queues[k].pop(0))
-    from .survey import planner_of
+    from .modes import planner_of
 
     # each replayed by its configuration's planner (the mode, the name's first word)
     runs = simulate([(world, p, planner_of(config.split()[0])) for _, config, _, world, p in picked])

@@ -34,7 +34,7 @@ import numpy as np
 from .oracle import RELATIVE_TOLERANCE, TWO_PI
 
 _jit = nb.njit(cache=True, error_model="numpy")
-INSERTION_SORT_MAX = 64  # departures `_order` sorts by insertion; more by np.argsort
+INSERTION_SORT_MAX = 64  # departures `_order` sorts by insertion; more through a binary heap
 
 
 @_jit
@@ -162,53 +162,19 @@ def _drop_top(key, entry, n):
 
 
 @_jit
-def search(sx, sy, tx, ty, cx, cy, rad, tol, room):
-    """Length of the shortest path from (sx, sy) to (tx, ty) around the open discs (cx, cy, rad)
-    (neither end inside one, no disc inside another), inf if there is none. `room` (2,): the heap
-    entries and the expanded states to make room for at first; a search that runs out of either doubles
-    it (for the next worlds too), moves its arrays to the larger ones and goes on."""
-    k = len(rad)
-    reach2 = np.empty(k)
-    for m in range(k):
-        reach2[m] = max(rad[m] - tol, 0.0) ** 2
-    if not _blocked(sx, sy, tx, ty, cx, cy, reach2):
-        return _dist(sx, sy, tx, ty)
-    beyond = np.empty(k)  # |c_j − T| − r_j: no point of circle j is nearer the target
-    for j in range(k):
-        beyond[j] = max(_dist(cx[j], cy[j], tx, ty) - rad[j], 0.0)
-    room[0], room[1] = max(room[0], 2 * k + 3), max(room[1], 1)  # the start's tangents, a cursor's entries
-    entry_f, entry_i = np.empty((6, room[0])), np.empty((4, room[0]), np.int64)
-    state_f, state_i = np.empty((2, room[1])), np.empty((3, room[1]), np.int64)
-    circle_i = np.full((2, k), -1, np.int64)
-    arc_f, order, bound = np.empty((2, k * k)), np.empty(k * k, np.int64), np.empty(k * k)
-    slot_last = np.full(2 * k, -1, np.int64)
-    closed = np.zeros(2 * k + 4 * k * k, np.bool_)
-    at = np.zeros(4, np.int64)
-    while True:
-        found = _a_star(sx, sy, tx, ty, cx, cy, rad, tol, reach2, beyond, entry_f, entry_i, state_f, state_i,
-                        circle_i, arc_f, order, bound, slot_last, closed, at)
-        if found >= 0.0:
-            return found
-        if found == -1.0:
-            room[0] *= 2
-            entry_f, entry_i = _wider(entry_f, room[0]), _wider(entry_i, room[0])
-        else:
-            room[1] *= 2
-            state_f, state_i = _wider(state_f, room[1]), _wider(state_i, room[1])
-
-
-@_jit
 def _wider(a, n):
     """Rows of a copied into n columns."""
     out = np.empty((a.shape[0], n), a.dtype)
-    out[:, :a.shape[1]] = a
+    for r in range(a.shape[0]):  # by loops: a slice assignment compiles Numba's broadcasting, seconds of it
+        for c in range(a.shape[1]):
+            out[r, c] = a[r, c]
     return out
 
 
 @_jit
 def _a_star(sx, sy, tx, ty, cx, cy, rad, tol, reach2, beyond, entry_f, entry_i, state_f, state_i,
             circle_i, arc_f, order, bound, slot_last, closed, at):
-    """`search`'s A*, all of it in the arrays it is handed, so that it stops when its heap entries or
+    """`lengths_in_room`'s A*, all of it in the arrays it is handed, so that it stops when its heap entries or
     states are full (returning −1 or −2 before it pops the next entry) and goes on from there in larger
     ones. It returns the length otherwise. (Its arrays are never replaced inside the loop: Numba
     reference-counts an array variable reassigned in a loop at every turn, which cost a third of the
@@ -327,10 +293,13 @@ def _order(i, tx, ty, cx, cy, rad, beyond, order, bound):
             key = math.sqrt(max(d2 - (rad[i] + rad[j]) ** 2, 0.0)) + beyond[j]
         order[a], bound[a] = j, key
         a += 1
-    if k > INSERTION_SORT_MAX:
-        by = np.argsort(bound)
-        order[:] = order[by]
-        bound[:] = bound[by]
+    if k > INSERTION_SORT_MAX:  # through a binary heap, A*'s own (Numba's np.argsort compiled for seconds)
+        key, item = np.empty(k), np.empty(k, np.int64)
+        for a in range(k):
+            _push(key, item, a, bound[a], order[a])
+        for a in range(k):
+            order[a], bound[a] = item[0], key[0]
+            _drop_top(key, item, k - a)
         return
     for a in range(1, k):  # insertion sort: no allocation, fastest for a few dozen entries
         j, key = order[a], bound[a]
@@ -387,10 +356,10 @@ def _nested(cx, cy, rad, tol):
     return inside
 
 
-@_jit
 def lengths(start, target, obstacles, valid, radius):
     """(B,) shortest-path lengths of the robot's centre (inf: none), the worlds' obstacles (B, N, 3)
-    where `valid` (B, N), inflated by `radius` (B,): as oracle.shortest_path world by world."""
+    where `valid` (B, N), inflated by `radius` (B,): as oracle.shortest_path world by world. (Plain
+    Python around `lengths_in_room`: one compiled entry fewer to compile.)"""
     n = obstacles.shape[1]
     return lengths_in_room(start, target, obstacles, valid, radius, np.array([16 * n + 64, 4 * n + 16]))
 
@@ -398,22 +367,74 @@ def lengths(start, target, obstacles, valid, radius):
 @_jit
 def lengths_in_room(start, target, obstacles, valid, radius, room):
     """`lengths`, its searches making room at first for room[0] heap entries and room[1] expanded states
-    (doubled, in `room`, when a world needs more: a 25-obstacle world needs about 300 and 10)."""
+    (doubled, in `room`, when a world needs more: a 25-obstacle world needs about 300 and 10).
+
+    Per world: the length of the shortest path from its start to its target around the open discs, the
+    valid obstacles inflated by the robot's radius (inf where an end lies inside one, or where no path
+    exists), by A* (`_a_star`), which a search that runs out of heap entries or states resumes in arrays
+    of twice the room. (One compiled function for the loop over worlds and the setup of each search: each
+    level of compiled calls took LLVM another pass over the whole search.)"""
     out = np.empty(start.shape[0])
+    n = obstacles.shape[1]
+    # Each world's discs compacted into these by loops (Numba's fancy and boolean indexing compile for
+    # seconds): the valid ones, then those no other disc holds.
+    cx, cy, rad = np.empty(n), np.empty(n), np.empty(n)
+    kx, ky, kr = np.empty(n), np.empty(n), np.empty(n)
     for w in range(start.shape[0]):
-        index = np.flatnonzero(valid[w])
-        cx, cy = obstacles[w, index, 0].copy(), obstacles[w, index, 1].copy()
-        rad = obstacles[w, index, 2] + radius[w]
+        count = 0
+        for m in range(n):
+            if valid[w, m]:
+                cx[count], cy[count], rad[count] = obstacles[w, m, 0], obstacles[w, m, 1], obstacles[w, m, 2] + radius[w]
+                count += 1
         sx, sy, tx, ty = start[w, 0], start[w, 1], target[w, 0], target[w, 1]
         scale = 1.0 + max(abs(sx), abs(sy), abs(tx), abs(ty))
-        for m in range(len(rad)):
+        for m in range(count):
             scale = max(scale, 1.0 + max(abs(cx[m]), abs(cy[m]), rad[m]))
         tol = RELATIVE_TOLERANCE * scale
         out[w] = np.inf
         ends_free = True  # an end inside a disc: not passable
-        for m in range(len(rad)):
+        for m in range(count):
             ends_free &= _dist(sx, sy, cx[m], cy[m]) >= rad[m] - tol and _dist(tx, ty, cx[m], cy[m]) >= rad[m] - tol
-        if ends_free:
-            keep = ~_nested(cx, cy, rad, tol)
-            out[w] = search(sx, sy, tx, ty, cx[keep], cy[keep], rad[keep], tol, room)
+        if not ends_free:
+            continue
+        nested = _nested(cx[:count], cy[:count], rad[:count], tol)
+        k = 0
+        for m in range(count):
+            if not nested[m]:
+                kx[k], ky[k], kr[k] = cx[m], cy[m], rad[m]
+                k += 1
+        dx, dy, dr = kx[:k], ky[:k], kr[:k]
+        reach2 = np.empty(k)
+        for m in range(k):
+            reach2[m] = max(dr[m] - tol, 0.0) ** 2
+        if not _blocked(sx, sy, tx, ty, dx, dy, reach2):
+            out[w] = _dist(sx, sy, tx, ty)
+            continue
+        beyond = np.empty(k)  # |c_j − T| − r_j: no point of circle j is nearer the target
+        for j in range(k):
+            beyond[j] = max(_dist(dx[j], dy[j], tx, ty) - dr[j], 0.0)
+        room[0], room[1] = max(room[0], 2 * k + 3), max(room[1], 1)  # the start's tangents, a cursor's entries
+        entry_f, entry_i = np.empty((6, room[0])), np.empty((4, room[0]), np.int64)
+        state_f, state_i = np.empty((2, room[1])), np.empty((3, room[1]), np.int64)
+        circle_i = np.empty((2, k), np.int64)
+        for j in range(k):
+            circle_i[0, j], circle_i[1, j] = -1, -1
+        arc_f, order, bound = np.empty((2, k * k)), np.empty(k * k, np.int64), np.empty(k * k)
+        slot_last = np.empty(2 * k, np.int64)
+        for j in range(2 * k):
+            slot_last[j] = -1
+        closed = np.zeros(2 * k + 4 * k * k, np.bool_)
+        at = np.zeros(4, np.int64)
+        while True:
+            found = _a_star(sx, sy, tx, ty, dx, dy, dr, tol, reach2, beyond, entry_f, entry_i, state_f, state_i,
+                            circle_i, arc_f, order, bound, slot_last, closed, at)
+            if found >= 0.0:
+                out[w] = found
+                break
+            if found == -1.0:
+                room[0] *= 2
+                entry_f, entry_i = _wider(entry_f, room[0]), _wider(entry_i, room[0])
+            else:
+                room[1] *= 2
+                state_f, state_i = _wider(state_f, room[1]), _wider(state_i, room[1])
     return out

@@ -36,6 +36,15 @@ def _started() -> float | None:
         return None
 
 
+_IMPORTED = _now()
+
+
+def since_start() -> float:
+    """Seconds since this process started (since this module was imported where the start is unknown)."""
+    started = _started()
+    return _now() - (_IMPORTED if started is None else started)
+
+
 _failed = []  # a file that could not be written: warned about once, then no more marks
 
 

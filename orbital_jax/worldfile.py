@@ -245,12 +245,28 @@ def batch_to_json(batch: World, rows: Sequence[int], metas: Sequence[dict | None
         yield head | {"obstacles": table.tolist()} | tail
 
 
+# Numbers of obstacle tables this process writes with Python's json before it turns to `float_text`'s
+# compiled writer (4× faster, byte for byte the same): below, Python costs less than compiling that writer
+# (4 s on a first run: README "Speed"), so a survey of a few thousand worlds never compiles it.
+COMPILED_TABLES_AFTER = 2_000_000
+_tables_written = [0]
+
+
+def _tables_json(tables: np.ndarray, counts: np.ndarray) -> list[str]:
+    """`json.dumps(tables[w, :counts[w]].tolist())` for each w: by Python's json for this process's first
+    COMPILED_TABLES_AFTER numbers, by `float_text.tables_json` after them."""
+    _tables_written[0] += int(np.sum(counts)) * tables.shape[2]
+    if _tables_written[0] <= COMPILED_TABLES_AFTER:
+        return [json.dumps(tables[w, :counts[w]].tolist()) for w in range(len(counts))]
+    from .float_text import tables_json  # imports Numba: only for a large output
+
+    return tables_json(tables, counts)
+
+
 def batch_to_text(batch: World, rows: Sequence[int], metas: Sequence[dict | None], ids: Sequence[int | None],
                   with_key: bool = False) -> Iterator[str]:
     """`json.dumps` of each `batch_to_json` entry, byte for byte, its obstacle tables written by
-    `float_text` (failures.json of a large survey: Python's float repr cost 40 µs a 25-obstacle world)."""
-    from .float_text import tables_json
-
+    `_tables_json` (failures.json of a large survey: Python's float repr cost 40 µs a 25-obstacle world)."""
     parts = list(_entry_parts(batch, rows, metas, ids, with_key))
     if not parts:
         return
@@ -258,7 +274,7 @@ def batch_to_text(batch: World, rows: Sequence[int], metas: Sequence[dict | None
     tables = np.zeros((len(parts), max(counts.max(), 1), parts[0][1].shape[1]))
     for j, (_, table, _) in enumerate(parts):
         tables[j, :len(table)] = table
-    for (head, _, tail), text in zip(parts, tables_json(tables, counts)):
+    for (head, _, tail), text in zip(parts, _tables_json(tables, counts)):
         yield json.dumps(head)[:-1] + ', "obstacles": ' + text + (", " + json.dumps(tail)[1:] if tail else "}")
 
 

@@ -36,6 +36,7 @@ from functools import partial
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from .motion import random_velocities
 from .noise import NOISE_STREAM
@@ -201,24 +202,45 @@ def _one_world(key, f: Family, params: Params) -> World:
                  jax.random.key_data(jax.random.fold_in(key, NOISE_STREAM)), moving)
 
 
+# The generator compiles for batches of these sizes only: a batch of n worlds is drawn as the smallest
+# power of two ≥ max(n, MIN_BATCH) (world i does not depend on its batch, `_generate`) and cut to n, so
+# that the surveys, their tests and failures.json's rebuilds share a few programs (each took 1.5–5 s to
+# compile) instead of one per world count; a padding world costs ~8 µs.
+MIN_BATCH = 64
+
+
+def batch_size(count: int) -> int:
+    """The compiled batch size that holds `count` worlds."""
+    return max(MIN_BATCH, 1 << max(count - 1, 0).bit_length())
+
+
 def generate(seed: int, indices, family: str | Family = "paper", num_obstacles: int = 25,
              params: Params = Params()) -> World:
-    """Worlds for the global world `indices` (a 1-D array) of run `seed`, batched on the leading axis:
-    `family` a name (with `num_obstacles` obstacles) or a `Family`."""
+    """Worlds for the global world `indices` (a 1-D array) of run `seed`, batched on the leading axis, as
+    NumPy arrays: `family` a name (with `num_obstacles` obstacles) or a `Family`."""
     if isinstance(family, str):
         if num_obstacles < 1:
             raise ValueError(f"--obstacles must be at least 1, got {num_obstacles}")
         family = make_family(family, obstacles=num_obstacles)
+    indices = np.asarray(indices, np.int64).reshape(-1)
+    count = len(indices)
+    padded = np.concatenate([indices, np.full(batch_size(count) - count, indices[-1] if count else 0)])
+    # Only the params that place the obstacles and the target are read, as float32 scalars: the program
+    # is the same whatever types the caller's params have.
+    ends = tuple(np.float32(getattr(params, k)) for k in ("robot_radius", "margin", "target_radius"))
     # Drawn in 32 bits whatever the run's precision, then cast to it: `jax.random` draws other numbers in
     # float64, and a seed must give the same worlds with and without x64 (float32 values are exact there).
     with jax.enable_x64(False):
-        batch = _generate(jnp.uint32(seed), jnp.asarray(indices, jnp.int32), params, family)
-    real = jnp.result_type(float)
-    return jax.tree.map(lambda a: a.astype(real) if jnp.issubdtype(a.dtype, jnp.floating) else a, batch)
+        batch = _generate(jnp.uint32(seed), jnp.asarray(padded, jnp.int32), ends, family)
+    real = np.dtype(jnp.result_type(float))
+    return jax.tree.map(lambda a: np.asarray(a)[:count].astype(real if np.issubdtype(a.dtype, np.floating) else a.dtype),
+                        batch)
 
 
 @partial(jax.jit, static_argnames=("family",))
-def _generate(seed, indices, params: Params, family: Family) -> World:
+def _generate(seed, indices, ends, family: Family) -> World:
+    robot_radius, margin, target_radius = ends
+    params = Params().replace(robot_radius=robot_radius, margin=margin, target_radius=target_radius)
     base = jax.random.key(seed)
     keys = jax.vmap(lambda i: jax.random.fold_in(base, i))(indices)
     return jax.vmap(lambda k: _one_world(k, family, params))(keys)

@@ -33,13 +33,13 @@ def gallery(tmp_path_factory):
     """Run the quick gallery once, without --out, from an empty working directory: (output folder, exit
     status, printed lines, batch traces during it). The output folder is <working directory>/figures."""
     cwd = tmp_path_factory.mktemp("cwd")
-    traces = traces.count("batch")
+    before = traces.count("batch")
     printed = io.StringIO()
     with pytest.MonkeyPatch.context() as mp, contextlib.redirect_stdout(printed):
         mp.chdir(cwd)
         status = figures.main(["--quick"])
     lines = printed.getvalue().splitlines()
-    return cwd / "figures", status, lines, traces.count("batch") - traces
+    return cwd / "figures", status, lines, traces.count("batch") - before
 
 
 def test_exit_status_and_printed_paths(gallery):

@@ -21,7 +21,7 @@ import pytest
 import orbital_jax as oj
 from orbital_jax import planners, reference, worlds
 from orbital_jax.planners.apf import PotentialField
-from orbital_jax.planners.dwa import PYTHONROBOTICS
+from orbital_jax.modes import PYTHONROBOTICS
 from orbital_jax.noise import Noise
 
 NUM_WORLDS = 32

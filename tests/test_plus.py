@@ -14,7 +14,7 @@ import pytest
 
 import orbital_jax as oj
 from orbital_jax import control, plus, reference, worlds
-from orbital_jax.survey import MODES
+from orbital_jax.modes import MODES
 
 PLUS = oj.Params().replace(**MODES["orbital-plus"])
 

@@ -28,7 +28,7 @@ import orbital_jax as oj
 from orbital_jax.planners.orbital import Orbital
 from orbital_jax import reference, scenarios, worlds
 from orbital_jax.control import CLOCKWISE, COUNTER_CLOCKWISE
-from orbital_jax.survey import MODES
+from orbital_jax.modes import MODES
 from orbital_jax.noise import Noise
 
 NUM_WORLDS = 64

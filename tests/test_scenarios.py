@@ -12,7 +12,7 @@ import pytest
 import orbital_jax as oj
 from orbital_jax.planners.orbital import Orbital
 from orbital_jax import scenarios
-from orbital_jax.survey import MODES
+from orbital_jax.modes import MODES
 from orbital_jax.noise import Noise
 from outputs import badly_formed
 

@@ -351,7 +351,7 @@ def test_bad_world_file_is_rejected_with_one_line(tmp_path, capsys, case):
     (["--worlds-file", "/nonexistent.json"], "cannot read"),
     (["--compare", "/nonexistent.csv"], "no such file"),
     (["--tolerance", "-1"], "--tolerance -1.0: must be at least 0"),
-    (["--slots", "0"], "--slots and --min-slots must be at least 1"),
+    (["--slots", "0"], "--slots must be at least 1 and --min-slots at least 0"),
     (["--param", "t_max=1e6"], "w_max · t_max = 2e+06 rad must be <= 1e5"),
     (["--processes", "999"], "--processes 999: this machine has"),
     (["--processes", "-1"], "--processes must be at least 0"),

@@ -38,7 +38,7 @@ def at_rest(folder: str, family: str, mode: str = "apf") -> tuple[int, int]:
     import jax
 
     from orbital_jax import Params, worlds
-    from orbital_jax.survey import MODES as ALL_MODES
+    from orbital_jax.modes import MODES as ALL_MODES
 
     timed_out = [int(r["world"]) for r in _rows(folder) if r["mode"] == mode and r["timed_out"] == "1"]
     if not timed_out:

@@ -74,7 +74,7 @@ def group_shapes(num_worlds: int = 1000) -> str:
     import jax
 
     from orbital_jax import Params, plus, worlds
-    from orbital_jax.survey import MODES
+    from orbital_jax.modes import MODES
 
     params = Params().replace(**MODES["orbital-plus"])
     batch = jax.tree.map(np.asarray, worlds.generate(0, np.arange(num_worlds), "paper", 25, params))
@@ -134,7 +134,7 @@ def figures(folder: str, figures_dir: str) -> list[str]:
     import jax
 
     from orbital_jax import Params, paper_figures, plotting, scenarios, worlds
-    from orbital_jax.survey import MODES
+    from orbital_jax.modes import MODES
 
     base, plus_params = Params(), Params().replace(**MODES["orbital-plus"])
     picked = _failures(folder, 4)
