@@ -18,9 +18,9 @@ import math
 
 import jax.numpy as jnp
 
-from orbital_jax import control
+from orbital_jax.method import control
+from orbital_jax.method.selection import pick
 from orbital_jax.planners import Decision, nearest
-from orbital_jax.selection import pick
 
 
 @dataclasses.dataclass(frozen=True)

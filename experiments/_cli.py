@@ -87,7 +87,7 @@ def run_study(prog: str, parser: argparse.ArgumentParser, argv, check, studies) 
     """The main of a study command (orbital-reproduction, orbital-plus-study): parse `argv`, `check(args)`
     (raises UsageError), check --out and --figures, run `studies(args)` and print the tables it returns.
     Bad input is one line on stderr and exit status 2, a failed survey 1, an interrupt 130."""
-    from orbital_jax.report import SurveyDataError
+    from orbital_jax.outputs.report import SurveyDataError
 
     try:
         args = parser.parse_args(argv)

@@ -104,8 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    from orbital_jax import bench
-    from orbital_jax.parallel import pin_to_core, use_all_cpu_cores
+    from orbital_jax.campaign.parallel import pin_to_core, use_all_cpu_cores
+    from orbital_jax.studies import speed as bench
 
     p = build_parser()
     try:
@@ -143,9 +143,9 @@ def main(argv=None) -> int:
     try:
         jax, base, num_steps, configs, worlds = bench.setup(args.modes.split(","))
         table_modes = [m for m in args.mode_table.split(",") if m]
-        from orbital_jax import survey
         from orbital_jax.planners.orbital import Orbital
-        from orbital_jax.simulate import planner_for
+        from orbital_jax.sim.simulate import planner_for
+        from orbital_jax.survey import engine as survey
 
         table_base = base.replace(**_mode_params(args.mode_param))
         survey.make_configs(table_base, table_modes) if table_modes else None
@@ -215,7 +215,7 @@ def main(argv=None) -> int:
               f"({best_row['cpu_rate']:.3g} live world-steps per CPU second):")
         report["command"] = bench.command_table(command_sizes, cores, args.repeat, best_row, loop)
     if args.out:
-        from orbital_jax.report import write_atomic
+        from orbital_jax.outputs.report import write_atomic
 
         write_atomic(args.out, json.dumps(report, indent=1))
     return 0

@@ -21,7 +21,7 @@ from experiments._cli import Parser, UsageError, run_survey_quietly
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from orbital_jax import scenarios
+    from orbital_jax.worlds import scenarios
 
     named = ", ".join([*scenarios.SCENARIOS, *scenarios.TRAPS])
     p = Parser(prog="orbital-figures", description=__doc__.splitlines()[0])
@@ -61,8 +61,9 @@ def _check_out(out: str) -> None:
 def _animated_scene(args):
     """(name, world, base params) of --animate or --worlds-file/--world, None for the figures; the modes
     are checked too. Bad input is a UsageError (or a WorldFileError, a ValueError)."""
-    from orbital_jax import Params, scenarios, worldfile
-    from orbital_jax.modes import MODES
+    from orbital_jax import Params
+    from orbital_jax.survey.modes import MODES
+    from orbital_jax.worlds import scenarios, worldfile
 
     if args.world is not None and not args.worlds_file or args.worlds_file and args.world is None:
         raise UsageError("--worlds-file and --world go together")
@@ -96,7 +97,9 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(argv)
         if args.survey_worlds is not None and args.survey_worlds < 1:
             raise UsageError(f"--survey-worlds must be at least 1, got {args.survey_worlds}")
-        from orbital_jax import compile_cache, paper_figures, plotting, report, survey_plots
+        from orbital_jax.campaign import compile_cache
+        from orbital_jax.outputs import report
+        from orbital_jax.viz import paper_figures, plotting, survey_plots
 
         compile_cache.enable()
         data = report.load_survey(args.survey) if args.survey else None
@@ -106,7 +109,7 @@ def main(argv=None) -> int:
         print(f"orbital-figures: error: {error}", file=sys.stderr)
         return 2
     if scene is not None:
-        from orbital_jax.animation import animate_modes
+        from orbital_jax.viz.animation import animate_modes
 
         name, world, base = scene
         print(animate_modes(world, base, args.modes.split(","), os.path.join(args.out, f"animation_{name}.gif"),

@@ -17,9 +17,11 @@ import jax
 import numpy as np
 
 from experiments import survey
-from orbital_jax import Params, scenarios, worlds
-from orbital_jax.report import write_atomic
-from orbital_jax.worldfile import dumps, world_to_json
+from orbital_jax import Params
+from orbital_jax.outputs.report import write_atomic
+from orbital_jax.worlds import families as worlds
+from orbital_jax.worlds import scenarios
+from orbital_jax.worlds.worldfile import dumps, world_to_json
 
 FOLDER = os.path.join("tests", "regression")
 PER_FAMILY = 24

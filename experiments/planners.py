@@ -20,7 +20,7 @@ import os
 import sys
 
 from experiments._cli import Parser, UsageError, run_study, study_survey
-from orbital_jax.studies import planners
+from orbital_jax.studies import planners_study as planners
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,8 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check(args) -> None:
-    from orbital_jax.modes import MODES as ALL_MODES
-    from orbital_jax.worlds import FAMILIES as ALL_FAMILIES
+    from orbital_jax.survey.modes import MODES as ALL_MODES
+    from orbital_jax.worlds.families import FAMILIES as ALL_FAMILIES
 
     if args.worlds < 1 or args.pythonrobotics_worlds < 0:
         raise UsageError("--worlds must be at least 1 and --pythonrobotics-worlds at least 0")
@@ -60,7 +60,7 @@ def main(argv=None) -> int:
 
 
 def _studies(args) -> str:
-    from orbital_jax.report import write_atomic
+    from orbital_jax.outputs.report import write_atomic
 
     modes = args.modes.split(",")
     families = args.families.split(",")

@@ -12,8 +12,14 @@ import argparse
 import os
 import sys
 
-from experiments._cli import Parser, UsageError, add_study_flags, run_study, study_survey
-from orbital_jax.studies import plus
+from experiments._cli import (
+    Parser,
+    UsageError,
+    add_study_flags,
+    run_study,
+    study_survey,
+)
+from orbital_jax.studies import plus_study as plus
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -35,7 +41,7 @@ def main(argv=None) -> int:
 
 
 def _studies(args) -> str:
-    from orbital_jax.report import write_atomic
+    from orbital_jax.outputs.report import write_atomic
 
     targets = {f: study_survey(args, f"targets-{f}", ["--modes", plus.TARGET_MODES, *flags])
                for f, flags in plus.FAMILIES.items()}

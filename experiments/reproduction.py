@@ -11,7 +11,13 @@ import argparse
 import os
 import sys
 
-from experiments._cli import Parser, UsageError, add_study_flags, run_study, study_survey
+from experiments._cli import (
+    Parser,
+    UsageError,
+    add_study_flags,
+    run_study,
+    study_survey,
+)
 from orbital_jax.studies import reproduction
 
 
@@ -34,8 +40,8 @@ def main(argv=None) -> int:
 def _studies(args) -> str:
     """Every study: its surveys, plots and tables; returns the tables (also written to tables.md)."""
     from orbital_jax import Params
-    from orbital_jax.report import write_atomic
-    from orbital_jax.worldfile import dumps
+    from orbital_jax.outputs.report import write_atomic
+    from orbital_jax.worlds.worldfile import dumps
 
     fig = lambda name: os.path.join(args.figures, name)  # noqa: E731
     tables = []

@@ -15,7 +15,13 @@ import argparse
 import os
 import sys
 
-from experiments._cli import Parser, UsageError, add_study_flags, run_study, study_survey
+from experiments._cli import (
+    Parser,
+    UsageError,
+    add_study_flags,
+    run_study,
+    study_survey,
+)
 from orbital_jax.studies import robustness
 
 MODES = "orbital,reactive,orbital-plus,reactive-plus,apf,dwa"
@@ -52,8 +58,8 @@ def ablation(args) -> str:
 
 
 def _check(args) -> None:
-    from orbital_jax.modes import MODES as ALL_MODES
-    from orbital_jax.worlds import FAMILIES
+    from orbital_jax.survey.modes import MODES as ALL_MODES
+    from orbital_jax.worlds.families import FAMILIES
 
     if args.worlds < 1:
         raise UsageError(f"--worlds must be at least 1, got {args.worlds}")
@@ -73,7 +79,7 @@ def main(argv=None) -> int:
 
 
 def _studies(args) -> str:
-    from orbital_jax.report import write_atomic
+    from orbital_jax.outputs.report import write_atomic
 
     modes = args.modes.split(",")
     sections = []

@@ -18,7 +18,6 @@ import numpy as np
 
 from experiments._cli import Parser, UsageError, check_out_dir
 
-
 # Random-world flags: None when not given, so that a world file given with them is an error, not ignored.
 RANDOM_WORLD_DEFAULTS = {"worlds": 1000, "family": "paper", "obstacles": 25}
 # Family parameters (worlds.FAMILY_PARAMS) and the robot's radius, which a family point sets for its runs.
@@ -26,9 +25,9 @@ FAMILY_KEYS = ("obstacles", "r_min", "r_max", "max_overlap", "obstacle_speed", "
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from orbital_jax.modes import MODES
-    from orbital_jax.types import PARAM_NAMES
-    from orbital_jax.worlds import FAMILIES
+    from orbital_jax.core.types import PARAM_NAMES
+    from orbital_jax.survey.modes import MODES
+    from orbital_jax.worlds.families import FAMILIES
 
     p = Parser(prog="orbital-survey", description=__doc__.splitlines()[0],
                epilog="Params, from lowest to highest precedence: the defaults (docs/reference.md), the world "
@@ -130,8 +129,8 @@ def _key_value(text: str, flag: str) -> tuple[str, str]:
 
 def _param_value(key: str, text: str, flag: str):
     """A --param or --sweep value: true/false (or 1/0) for a switch, a number (inf where unlimited) else."""
-    from orbital_jax.types import FLAG_NAMES
-    from orbital_jax.worldfile import parse_param_value
+    from orbital_jax.core.types import FLAG_NAMES
+    from orbital_jax.worlds.worldfile import parse_param_value
 
     words = {"true": True, "false": False, "1": True, "0": False}
     if key in FLAG_NAMES:
@@ -159,10 +158,11 @@ def _assignments(texts, flag: str) -> dict[str, str]:
 
 def _configure(args):
     """Validate every flag and input; returns the campaign.Plan the run needs. Nothing is written here."""
-    from orbital_jax import Params, worlds
-    from orbital_jax.campaign import make_plan
-    from orbital_jax.modes import MODES
-    from orbital_jax.worldfile import check_params, parse, read
+    from orbital_jax import Params
+    from orbital_jax.campaign.runner import make_plan
+    from orbital_jax.survey.modes import MODES
+    from orbital_jax.worlds import families as worlds
+    from orbital_jax.worlds.worldfile import check_params, parse, read
 
     given = [f"--{k}" for k in RANDOM_WORLD_DEFAULTS if getattr(args, k) is not None]
     given += [flag for flag in ("--family-param", "--family-sweep") if getattr(args, flag[2:].replace("-", "_"))]
@@ -193,7 +193,7 @@ def _configure(args):
         raise UsageError(f"--seed must be in [0, 2**32), got {args.seed}")
     if args.family not in worlds.FAMILIES:
         raise UsageError(f"--family {args.family!r}: choose one of {', '.join(worlds.FAMILIES)}")
-    from orbital_jax import modes as catalogue
+    from orbital_jax.survey import modes as catalogue
 
     for text in args.planner:  # before the modes are read: they may name these planners
         catalogue.add_planner(*catalogue.parse_planner(text))
@@ -240,7 +240,8 @@ def _check_planner(config, batch) -> None:
     is one error line naming it, not a traceback from inside the compiled survey."""
     import jax
 
-    from orbital_jax import planners, simulate
+    from orbital_jax import planners
+    from orbital_jax.sim import simulate
 
     world = jax.tree.map(lambda a: np.asarray(a)[0], batch)
     try:
@@ -252,7 +253,7 @@ def _check_planner(config, batch) -> None:
 
 def _options(args):
     """The campaign.Options of the flags."""
-    from orbital_jax.campaign import Options
+    from orbital_jax.campaign.runner import Options
 
     return Options(chunk=args.chunk, slots=args.slots, min_slots=args.min_slots, devices=args.devices,
                    dtype=np.float64 if args.x64 else np.float32, oracle=args.oracle,
@@ -310,7 +311,7 @@ def _family_points(args, param_keys: set) -> list[tuple[dict, float | None]]:
 
 def _make_family(args, point: dict):
     """The worlds.Family of a family point (its robot radius goes to Params instead)."""
-    from orbital_jax import worlds
+    from orbital_jax.worlds import families as worlds
 
     every = {"obstacles": args.obstacles, **args.family_fixed, **point}
     return worlds.make_family(args.family, **{k: v for k, v in every.items() if k != "robot_radius"})
@@ -355,7 +356,8 @@ def _survey(args, plan, local=None) -> int:
     them), write its outputs and print its table; the exit status."""
     import jax
 
-    from orbital_jax import campaign, report
+    from orbital_jax.campaign import runner as campaign
+    from orbital_jax.outputs import report
     from orbital_jax.timeline import mark, since_start
 
     options = _options(args)
@@ -392,7 +394,9 @@ def _survey(args, plan, local=None) -> int:
 
 
 def main(argv=None) -> int:
-    from orbital_jax import parallel  # imports jax, which starts only once use_all_cpu_cores has run
+    from orbital_jax import (
+        parallel,  # imports jax, which starts only once use_all_cpu_cores has run
+    )
     from orbital_jax.timeline import mark
 
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -414,8 +418,8 @@ def main(argv=None) -> int:
             import jax
 
             jax.config.update("jax_enable_x64", True)
-        from orbital_jax import compile_cache
-        from orbital_jax.worldfile import WorldFileError
+        from orbital_jax.campaign import compile_cache
+        from orbital_jax.worlds.worldfile import WorldFileError
 
         compile_cache.enable(args.no_compile_cache)
 
@@ -432,14 +436,14 @@ def main(argv=None) -> int:
                     plan.num_worlds * len(plan.configs), plan.num_worlds * len(plan.groups) * args.oracle)
             cores = parallel.local_cores(args.processes) if args.processes > 1 else None
             if not args.min_slots:  # each process's share of the jobs decides
-                from orbital_jax.survey import default_min_slots
+                from orbital_jax.survey.engine import default_min_slots
 
                 share = -(-plan.num_worlds // max(args.processes, args.num_processes))
                 args.min_slots = default_min_slots(share * len(plan.configs), args.slots)
             mark("input checked")
             if args.resume and not args.local_share:  # another configuration: refused before any work
-                from orbital_jax.campaign import fingerprint
-                from orbital_jax.checkpoint import FOLDER, Checkpoint
+                from orbital_jax.campaign.checkpoint import FOLDER, Checkpoint
+                from orbital_jax.campaign.runner import fingerprint
 
                 found = Checkpoint(args.out, fingerprint(plan, _options(args), cores and len(cores))).check()
                 if not found and not args.resume_or_start:  # a mistyped --out would silently start afresh
@@ -455,7 +459,7 @@ def main(argv=None) -> int:
         return 130
     try:
         if args.local_share:  # a --processes child: its share of the worlds, kept on disk for the parent
-            from orbital_jax.campaign import run_share
+            from orbital_jax.campaign.runner import run_share
 
             run_share(plan, _options(args), args.out, args.process_id, args.num_processes)
             # Its results are written and closed (its chunks fsync'd). The interpreter's teardown (XLA's
@@ -464,7 +468,7 @@ def main(argv=None) -> int:
             sys.stderr.flush()
             os._exit(0)
         if args.pin_core is None and args.process_id == 0:
-            from orbital_jax.campaign import end_warnings
+            from orbital_jax.campaign.runner import end_warnings
 
             for line in end_warnings(plan, oracle=args.oracle):
                 print(f"orbital-survey: warning: {line}", file=sys.stderr)

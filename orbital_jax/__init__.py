@@ -1,7 +1,6 @@
 """orbital_jax: a JAX-vectorised Monte-Carlo evaluator of L. Adouane's orbital obstacle-avoidance method."""
 
-from .simulate import finished, init_state, rollout, step
-from .types import (
+from orbital_jax.core.types import (
     FLAG_NAMES,
     PARAM_NAMES,
     Metrics,
@@ -14,6 +13,7 @@ from .types import (
     num_steps_for,
     stack_worlds,
 )
+from orbital_jax.sim.simulate import finished, init_state, rollout, step
 
 __all__ = [
     "FLAG_NAMES",

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from orbital_jax.types import OUTCOME_NAMES, Outcome
+from orbital_jax.core.types import OUTCOME_NAMES, Outcome
 
 EVENT_TIMES = {"time_to_target": "reached", "collision_time": "collided"}
 

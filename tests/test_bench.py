@@ -10,7 +10,7 @@ import os
 import pytest
 
 from experiments import bench
-from orbital_jax import bench as bench_timings
+from orbital_jax.studies import speed as bench_timings
 
 
 def test_bench_reports_every_engine_and_the_scaling_table(tmp_path, capsys):

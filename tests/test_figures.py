@@ -18,10 +18,13 @@ import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from matplotlib.backends.backend_agg import FigureCanvasAgg  # noqa: E402
 from matplotlib.text import Text  # noqa: E402
+from outputs import one_error_line  # noqa: E402
 
 from experiments import figures  # noqa: E402
-from orbital_jax import Params, paper_figures, plotting, report, scenarios, survey_plots, traces  # noqa: E402
-from outputs import one_error_line  # noqa: E402
+from orbital_jax import Params, traces  # noqa: E402
+from orbital_jax.outputs import report
+from orbital_jax.viz import paper_figures, plotting, survey_plots
+from orbital_jax.worlds import scenarios
 
 EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_worlds.json")
 
@@ -142,7 +145,7 @@ def test_failure_page_fits_its_figure(failures):
 def test_an_animation_has_a_frame_per_drawn_period_and_both_panels(tmp_path):
     from PIL import Image
 
-    from orbital_jax import animation
+    from orbital_jax.viz import animation
 
     p = Params(t_max=30.0)
     runs = plotting.simulate([(scenarios.fig7(p), p), (scenarios.fig7(p), p.replace(orbital=False))])
@@ -172,7 +175,7 @@ def test_the_fig3_animation_has_its_frames_and_size(tmp_path, capsys):
     axes at every pose, at the target too."""
     from PIL import Image
 
-    from orbital_jax import animation
+    from orbital_jax.viz import animation
 
     assert figures.main(["--animate", "fig3", "--out", str(tmp_path), "--frames", "100"]) == 0
     path = tmp_path / "animation_fig3.gif"

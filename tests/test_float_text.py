@@ -8,9 +8,9 @@ import jax
 import numpy as np
 import pytest
 
-from orbital_jax import worlds
-from orbital_jax.float_text import _tables, tables_json
-from orbital_jax.worldfile import batch_to_json, batch_to_text
+from orbital_jax.core.float_text import _tables, tables_json
+from orbital_jax.worlds import families as worlds
+from orbital_jax.worlds.worldfile import batch_to_json, batch_to_text
 
 rng = np.random.default_rng(2026)
 N = 20_000
@@ -60,12 +60,12 @@ def test_tables_of_several_rows_and_lengths():
 def test_world_entries_are_encoded_as_json_encodes_them(writer, monkeypatch):
     """Moving obstacles (velocities, bounds), noise keys, ids, metas, invalid obstacle slots; by Python's
     json (a small output) and by float_text's compiled writer (a large one)."""
-    from orbital_jax import worldfile
+    from orbital_jax.worlds import worldfile
 
     monkeypatch.setattr(worldfile, "_tables_written", [0])
     monkeypatch.setattr(worldfile, "COMPILED_TABLES_AFTER", 10**12 if writer == "python" else -1)
     if writer == "python":  # the compiled writer is not even imported
-        monkeypatch.setattr("orbital_jax.float_text.tables_json", lambda *a: pytest.fail("compiled writer used"))
+        monkeypatch.setattr("orbital_jax.core.float_text.tables_json", lambda *a: pytest.fail("compiled writer used"))
     batch = worlds.generate(4, np.arange(12), worlds.make_family("paper", obstacle_speed=0.4))
     batch = jax.tree.map(np.asarray, batch)
     batch = dataclasses.replace(batch, valid=batch.valid & (np.arange(batch.valid.shape[1]) % 5 != 2))

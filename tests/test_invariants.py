@@ -14,12 +14,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from outputs import badly_formed
 
 import orbital_jax as oj
-from orbital_jax import scenarios, worlds
-from orbital_jax.types import OUTCOME_NAMES
-from orbital_jax.noise import Noise
-from outputs import badly_formed
+from orbital_jax.core.types import OUTCOME_NAMES
+from orbital_jax.sim.noise import Noise
+from orbital_jax.worlds import families as worlds
+from orbital_jax.worlds import scenarios
 
 P = oj.Params()
 N = oj.num_steps_for(P)  # 2000

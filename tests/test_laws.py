@@ -6,22 +6,23 @@ rollout runs `N_REC` periods, and the Params values (traced leaves) change betwe
 
 from __future__ import annotations
 
-from functools import partial
-
 import dataclasses
 import math
+from functools import partial
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from outputs import badly_formed
 
 import orbital_jax as oj
-from orbital_jax.noise import Noise
+from orbital_jax.method import control, perception, selection
+from orbital_jax.method import orbit as orbital
+from orbital_jax.method.control import CLOCKWISE, COUNTER_CLOCKWISE
 from orbital_jax.planners.orbital import Orbital
-from orbital_jax import control, orbital, perception, reference, selection
-from orbital_jax.control import CLOCKWISE, COUNTER_CLOCKWISE
-from outputs import badly_formed
+from orbital_jax.reference import engine as reference
+from orbital_jax.sim.noise import Noise
 
 SLOTS = 3  # obstacle slots of every constructed world in this module (one compiled rollout)
 N_REC = 2000  # periods of every recorded rollout in this module (200 s at the default dt)
@@ -597,7 +598,7 @@ def _pose_jacobian(start, target, obstacles, w, params):
 
 def test_safe_hypot_derivative():
     """Its custom derivative is the length's gradient away from the origin and 0 at it."""
-    from orbital_jax.safe import safe_hypot
+    from orbital_jax.core.safe import safe_hypot
     with jax.enable_x64(True):
         grad = jax.grad(safe_hypot, argnums=(0, 1))
         for x, y in [(3.0, -4.0), (1e-3, 2.0), (-0.5, 0.0)]:

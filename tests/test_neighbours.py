@@ -4,15 +4,17 @@ and recomputed, and the pieces (compaction, index maps) agree with plain NumPy."
 
 from __future__ import annotations
 
-
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
-import jax.numpy as jnp
-
-from orbital_jax import Params, make_world, neighbours, perception, selection, stack_worlds, survey, worlds
-from orbital_jax.campaign import _pad_slots
+from orbital_jax import Params, make_world, stack_worlds
+from orbital_jax.campaign.runner import _pad_slots
+from orbital_jax.method import perception, selection
+from orbital_jax.survey import engine as survey
+from orbital_jax.survey import neighbours
+from orbital_jax.worlds import families as worlds
 
 SIZE, OBSTACLES = 24.0, 56  # the paper's density (25 in 16²) in a larger square: lists pay here
 FAMILIES = {"paper": {}, "sparse": {}, "dense": {}, "u-trap": {}, "paper, moving": {"obstacle_speed": 0.1}}
@@ -181,8 +183,8 @@ def test_slot_indices_map_onto_the_view_and_back():
 
 
 def test_lists_are_refused_where_they_would_change_the_results():
-    from orbital_jax.noise import Noise
     from orbital_jax.planners import apf, orbital
+    from orbital_jax.sim.noise import Noise
 
     assert neighbours.supported(orbital.Orbital(), Noise())
     assert not neighbours.supported(orbital.Orbital(extended=True), Noise())

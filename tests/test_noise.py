@@ -18,8 +18,12 @@ import numpy as np
 import pytest
 
 import orbital_jax as oj
-from orbital_jax import motion, noise, reference, survey, worldfile, worlds
-from orbital_jax.types import Motion, make_world
+from orbital_jax.core.types import Motion, make_world
+from orbital_jax.reference import engine as reference
+from orbital_jax.sim import motion, noise
+from orbital_jax.survey import engine as survey
+from orbital_jax.worlds import families as worlds
+from orbital_jax.worlds import worldfile
 
 # Every perturbation at once, at levels that change the runs but leave most of them reaching.
 NOISY = dict(obstacle_noise=0.05, radius_noise=0.05, pose_noise=0.03, heading_noise=0.02, v_noise=0.02,

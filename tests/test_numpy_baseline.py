@@ -20,13 +20,15 @@ import warnings
 import jax
 import numpy as np
 import pytest
+from outputs import badly_formed
 
 import orbital_jax as oj
 from orbital_jax.planners.orbital import Orbital
-from orbital_jax import numpy_baseline, reference, worlds
-from orbital_jax.modes import MODES
-from orbital_jax.noise import Noise
-from outputs import badly_formed
+from orbital_jax.reference import engine as reference
+from orbital_jax.reference import numpy_baseline
+from orbital_jax.sim.noise import Noise
+from orbital_jax.survey.modes import MODES
+from orbital_jax.worlds import families as worlds
 
 NUM_WORLDS = 32
 TOL = 1e-8

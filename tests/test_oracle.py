@@ -7,8 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from orbital_jax import make_world, stack_worlds, worlds
-from orbital_jax.oracle import shortest_path, shortest_paths
+from orbital_jax import make_world, stack_worlds
+from orbital_jax.oracle.batch import shortest_paths
+from orbital_jax.oracle.tangent_graph import shortest_path
+from orbital_jax.worlds import families as worlds
 
 
 def _solve(start, target, obstacles, robot_radius):
@@ -295,7 +297,7 @@ def _reference(batch, radii):
 def test_the_disc_tests_in_passes_give_the_lengths_of_one_pass(monkeypatch):
     """`_segments_blocked` tests segment × disc pairs PAIRS_PER_PASS at a time (bounded memory): passes of
     a few segments each give every length bit for bit."""
-    from orbital_jax import oracle
+    from orbital_jax.oracle import tangent_graph as oracle
 
     batch = worlds.generate(4, np.arange(12), "dense")
     radii = np.full(12, 0.8)
@@ -327,7 +329,7 @@ def test_a_search_that_runs_out_of_room_goes_on_in_more():
     """Searches started with room for 1 state (and for the start's tangents only: `search` raises a
     room of 1 entry to that) run out, double their room, move their arrays over and go on, many times
     over: the same lengths as with `lengths`' room."""
-    from orbital_jax.tangent_search import lengths, lengths_in_room
+    from orbital_jax.oracle.search import lengths, lengths_in_room
 
     batch = worlds.generate(5, np.arange(60), "dense")
     args = (np.asarray(batch.start, np.float64), np.asarray(batch.target, np.float64),
@@ -340,7 +342,7 @@ def test_a_search_that_runs_out_of_room_goes_on_in_more():
 def test_the_lazy_search_agrees_on_degenerate_geometry():
     """Small random scenes with what the families never draw: coincident and touching discs, zero radii,
     no obstacle at all, the target at the start, ends near or inside discs."""
-    from orbital_jax.tangent_search import lengths
+    from orbital_jax.oracle.search import lengths
 
     rng = np.random.default_rng(7)
     kinds = set()

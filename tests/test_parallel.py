@@ -12,7 +12,7 @@ import sys
 
 import pytest
 
-from orbital_jax.parallel import free_port
+from orbital_jax.campaign.parallel import free_port
 
 RUN = ["--worlds", "24", "--param", "t_max=80", "--no-progress", "--chunk", "16"]
 
@@ -89,9 +89,9 @@ def test_a_process_without_worlds_still_ends_the_run(tmp_path, single, layout):
 def test_the_default_layout_is_one_process_for_small_surveys_and_one_per_core_for_large(monkeypatch):
     """`parallel.default_processes` (the `--processes 0` choice) on a CPU: one process where the extra
     processes' start-up outweighs their saving, one per core past the crossing, one on a single core."""
-    from orbital_jax import parallel
-
     import jax
+
+    from orbital_jax.campaign import parallel
 
     monkeypatch.setattr(jax, "default_backend", lambda: "cpu")
     monkeypatch.setattr(os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)

@@ -19,10 +19,12 @@ import numpy as np
 import pytest
 
 import orbital_jax as oj
-from orbital_jax import planners, reference, worlds
+from orbital_jax import planners
 from orbital_jax.planners.apf import PotentialField
-from orbital_jax.modes import PYTHONROBOTICS
-from orbital_jax.noise import Noise
+from orbital_jax.reference import engine as reference
+from orbital_jax.sim.noise import Noise
+from orbital_jax.survey.modes import PYTHONROBOTICS
+from orbital_jax.worlds import families as worlds
 
 NUM_WORLDS = 32
 
@@ -160,7 +162,7 @@ def test_a_grid_is_sized_from_concrete_params_only():
 def test_a_failing_world_is_replayed_by_its_configurations_planner():
     """The survey's failure page replays a failing world with the planner of the configuration that failed
     there: the potential field stays trapped where the orbital planner would pass."""
-    from orbital_jax import survey_plots
+    from orbital_jax.viz import survey_plots
 
     params = oj.Params(t_max=60.0)
     trap = oj.make_world((0.0, 0.0), (12.0, 0.0), [(6.0, 0.0, 1.0)], num_slots=2)

@@ -3,11 +3,11 @@
 from __future__ import annotations
 
 import pytest
+from outputs import one_error_line
 
 import orbital_jax as oj
 from experiments import planners as planners_cli
-from orbital_jax.studies import planners
-from outputs import one_error_line
+from orbital_jax.studies import planners_study as planners
 
 
 def _config(success):

@@ -13,8 +13,11 @@ import numpy as np
 import pytest
 
 import orbital_jax as oj
-from orbital_jax import control, plus, reference, worlds
-from orbital_jax.modes import MODES
+from orbital_jax.method import control
+from orbital_jax.method import plus_mechanisms as plus
+from orbital_jax.reference import engine as reference
+from orbital_jax.survey.modes import MODES
+from orbital_jax.worlds import families as worlds
 
 PLUS = oj.Params().replace(**MODES["orbital-plus"])
 

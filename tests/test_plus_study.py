@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import pytest
+from outputs import one_error_line
 
 from experiments import plus as plus_cli
-from orbital_jax.studies import plus
-from outputs import one_error_line
+from orbital_jax.studies import plus_study as plus
 
 
 def _config(mode, success):

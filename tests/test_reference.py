@@ -25,11 +25,13 @@ import numpy as np
 import pytest
 
 import orbital_jax as oj
+from orbital_jax.method.control import CLOCKWISE, COUNTER_CLOCKWISE
 from orbital_jax.planners.orbital import Orbital
-from orbital_jax import reference, scenarios, worlds
-from orbital_jax.control import CLOCKWISE, COUNTER_CLOCKWISE
-from orbital_jax.modes import MODES
-from orbital_jax.noise import Noise
+from orbital_jax.reference import engine as reference
+from orbital_jax.sim.noise import Noise
+from orbital_jax.survey.modes import MODES
+from orbital_jax.worlds import families as worlds
+from orbital_jax.worlds import scenarios
 
 NUM_WORLDS = 64
 POSE_TOL = 1e-8

@@ -7,7 +7,7 @@ from __future__ import annotations
 import os
 
 from experiments import survey as cli
-from orbital_jax import report
+from orbital_jax.outputs import report
 
 FOLDER = os.path.join(os.path.dirname(__file__), "regression")
 

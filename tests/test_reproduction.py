@@ -5,12 +5,13 @@ from __future__ import annotations
 import math
 
 import pytest
+from outputs import one_error_line
 
 from experiments import reproduction as reproduction_cli
+from orbital_jax import Params
 from orbital_jax.studies import reproduction
-from orbital_jax import Params, stats
-from orbital_jax.worldfile import dumps, loads
-from outputs import one_error_line
+from orbital_jax.survey import stats
+from orbital_jax.worlds.worldfile import dumps, loads
 
 
 def test_wilson_interval_holds_the_rate_and_narrows_with_n():

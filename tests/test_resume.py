@@ -11,7 +11,7 @@ import sys
 
 import pytest
 
-from orbital_jax.checkpoint import FOLDER, KILL_AFTER
+from orbital_jax.campaign.checkpoint import FOLDER, KILL_AFTER
 
 ROOT = os.path.join(os.path.dirname(__file__), "..")
 FLAGS = ["--worlds", "24", "--chunk", "6", "--modes", "orbital,reactive", "--no-progress", "--no-oracle"]
@@ -83,7 +83,7 @@ def test_a_done_line_cut_short_by_a_crash_spoils_only_its_own_chunk(tmp_path):
     on a line of its own, so that chunk (and every earlier one) is read back and only the cut one is redone."""
     import numpy as np
 
-    from orbital_jax.checkpoint import Checkpoint
+    from orbital_jax.campaign.checkpoint import Checkpoint
 
     run = {"seed": 0}
     first = Checkpoint(str(tmp_path), run)

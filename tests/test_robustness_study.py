@@ -5,10 +5,10 @@ from __future__ import annotations
 import os
 
 import pytest
+from outputs import one_error_line
 
 from experiments import robustness as robustness_cli
 from orbital_jax.studies import robustness
-from outputs import one_error_line
 
 
 def test_a_small_study_writes_a_curve_and_a_table_row_per_level(tmp_path, capsys):

@@ -8,13 +8,13 @@ from __future__ import annotations
 import jax
 import numpy as np
 import pytest
+from outputs import badly_formed
 
 import orbital_jax as oj
 from orbital_jax.planners.orbital import Orbital
-from orbital_jax import scenarios
-from orbital_jax.modes import MODES
-from orbital_jax.noise import Noise
-from outputs import badly_formed
+from orbital_jax.sim.noise import Noise
+from orbital_jax.survey.modes import MODES
+from orbital_jax.worlds import scenarios
 
 P = oj.Params()
 N = oj.num_steps_for(P)  # 2000 periods: t_max = 200 s at dt = 0.1 s

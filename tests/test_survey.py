@@ -6,17 +6,25 @@ import json
 import os
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 import pytest
 
 from experiments import survey as cli
-import jax.numpy as jnp
-
-from orbital_jax import Params, init_state, num_steps_for, report, rollout, step, survey, traces, worlds
-from orbital_jax.metrics import outcome
-from orbital_jax.types import OUTCOME_NAMES
-from orbital_jax.worldfile import dumps, iter_dumps, params_to_json, world_to_json
-from orbital_jax.noise import Noise
+from orbital_jax import Params, init_state, num_steps_for, rollout, step
+from orbital_jax.core import traces
+from orbital_jax.core.types import OUTCOME_NAMES
+from orbital_jax.outputs import report
+from orbital_jax.sim.metrics import outcome
+from orbital_jax.sim.noise import Noise
+from orbital_jax.survey import engine as survey
+from orbital_jax.worlds import families as worlds
+from orbital_jax.worlds.worldfile import (
+    dumps,
+    iter_dumps,
+    params_to_json,
+    world_to_json,
+)
 
 # Small, fast runs: 100 s horizon, shared shapes so the compiled chunk program is reused across tests.
 FAST = ["--param", "t_max=100", "--no-progress", "--chunk", "16"]
@@ -419,7 +427,7 @@ def test_num_steps_shorter_than_t_max_stops_every_world_there():
 def test_bootstrap_in_batches_matches_one_batch(monkeypatch):
     """The paired-gain interval is drawn in batches of resamples (bounded memory at 10^6 worlds); small
     batches with a remainder draw the same random stream, hence the same interval, as one batch."""
-    from orbital_jax import stats
+    from orbital_jax.survey import stats
 
     t_reactive = np.linspace(60.0, 140.0, 500)
     t_orbital = t_reactive * (1.0 + 0.1 * np.sin(np.arange(500)))
@@ -437,7 +445,7 @@ def test_bootstrap_in_batches_matches_one_batch(monkeypatch):
 def test_the_gain_both_ways():
     """The mean of per-world gains and the gain of the mean times agree when every world gains alike and
     differ when the long runs gain differently from the short ones (the paper compares mean times)."""
-    from orbital_jax import stats
+    from orbital_jax.survey import stats
 
     t_reactive = np.array([50.0, 100.0, 150.0, 200.0])
     alike = stats.paired_gain(0.9 * t_reactive, t_reactive, np.ones(4, bool))
@@ -453,7 +461,7 @@ def test_the_gain_both_ways():
 
 
 def test_spl_weights_success_by_the_shortest_path():
-    from orbital_jax import stats
+    from orbital_jax.survey import stats
 
     success = np.array([True, True, False, True])
     path = np.array([10.0, 20.0, 5.0, 8.0])

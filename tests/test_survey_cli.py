@@ -11,8 +11,10 @@ import os
 import pytest
 
 from experiments import survey as cli
-from orbital_jax import campaign, report, traces
-from orbital_jax.report import SURVEY_FILES, SURVEY_OUTPUTS
+from orbital_jax.campaign import runner as campaign
+from orbital_jax.core import traces
+from orbital_jax.outputs import report
+from orbital_jax.outputs.report import SURVEY_FILES, SURVEY_OUTPUTS
 
 WORLDS = ["--worlds", "6", "--chunk", "6", "--modes", "orbital", "--no-progress"]
 EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_worlds.json")
@@ -281,7 +283,7 @@ def test_every_planner_runs_on_the_same_worlds_in_one_command(tmp_path):
 
 
 def test_the_compile_cache_folder_follows_flag_and_environment():
-    from orbital_jax.compile_cache import cache_dir
+    from orbital_jax.campaign.compile_cache import cache_dir
 
     home = {"HOME": "/h", "XDG_CACHE_HOME": "/c"}
     assert cache_dir(False, home) == "/c/orbital_jax/xla"

@@ -7,7 +7,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from orbital_jax import Params, init_state, step, trig, worlds
+from orbital_jax import Params, init_state, step
+from orbital_jax.core import trig
+from orbital_jax.worlds import families as worlds
 
 _cos_sin = jax.jit(trig.cos_sin)
 _atan2 = jax.jit(trig.atan2)

@@ -12,11 +12,13 @@ import sys
 import jax
 import numpy as np
 import pytest
+from outputs import one_error_line
 
 import orbital_jax as oj
 from experiments import survey as cli
-from orbital_jax import planners, report, worlds
-from outputs import one_error_line
+from orbital_jax import planners
+from orbital_jax.outputs import report
+from orbital_jax.worlds import families as worlds
 
 EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_planner.py")
 FLAGS = ["--worlds", "6", "--chunk", "6", "--no-progress", "--no-oracle"]

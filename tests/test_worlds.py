@@ -9,7 +9,8 @@ import jax
 import numpy as np
 import pytest
 
-from orbital_jax import Params, worlds
+from orbital_jax import Params
+from orbital_jax.worlds import families as worlds
 
 PARAMS = Params()
 
@@ -131,7 +132,7 @@ def test_the_default_size_is_the_paper_square():
 def test_a_horizon_too_short_for_the_square_is_warned_about():
     """A 101 m square at the default t_max (200 s at 0.5 m/s: 100 m) cannot be crossed: the survey says so
     for each such configuration, and not when t_max suffices or at the paper's size."""
-    from orbital_jax.campaign import end_warnings, make_plan
+    from orbital_jax.campaign.runner import end_warnings, make_plan
 
     def warnings(size, t_max):
         family = worlds.make_family("paper", obstacles=5, size=size)
@@ -145,7 +146,7 @@ def test_a_horizon_too_short_for_the_square_is_warned_about():
 
 
 def test_the_oracle_cost_is_warned_about_in_large_worlds_only():
-    from orbital_jax.campaign import ORACLE_NOTICE, end_warnings, make_plan
+    from orbital_jax.campaign.runner import ORACLE_NOTICE, end_warnings, make_plan
 
     def warnings(obstacles, oracle):
         family = worlds.make_family("paper", obstacles=obstacles, size=16.0 * (obstacles / 25) ** 0.5)

@@ -19,9 +19,9 @@ import os
 import sys
 from importlib import metadata
 
-from ..types import Params
-from . import apf, dwa, orbital
-from .base import Decision, Factory, Planner, Sense, nearest
+from orbital_jax.core.types import Params
+from orbital_jax.planners import apf, dwa, orbital
+from orbital_jax.planners.base import Decision, Factory, Planner, Sense, nearest
 
 __all__ = ["Decision", "Factory", "Planner", "Sense", "nearest", "FAMILIES", "ENTRY_POINTS", "register",
            "registered", "resolve", "load", "entry_points"]

@@ -21,10 +21,11 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from .. import control, trig
-from ..safe import safe_divide, safe_hypot
-from ..types import Params, State, World
-from .base import Decision, Sense, nearest
+from orbital_jax.core import trig
+from orbital_jax.core.safe import safe_divide, safe_hypot
+from orbital_jax.core.types import Params, State, World
+from orbital_jax.method import control
+from orbital_jax.planners.base import Decision, Sense, nearest
 
 # The gap at which the repulsion stops growing [m]: inside an obstacle (ρ ≤ 0) the force stays finite and
 # keeps pointing outward.

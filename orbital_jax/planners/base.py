@@ -23,8 +23,8 @@ from typing import Any, Callable, NamedTuple, Protocol, runtime_checkable
 
 import jax.numpy as jnp
 
-from ..selection import first_index
-from ..types import Params, State, World
+from orbital_jax.core.types import Params, State, World
+from orbital_jax.method.selection import first_index
 
 Array = Any
 

@@ -30,11 +30,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import selection, trig
-from ..perception import influence_radius
-from ..safe import safe_hypot
-from ..types import Params, State, World
-from .base import Decision, Sense, nearest
+from orbital_jax.core import trig
+from orbital_jax.core.safe import safe_hypot
+from orbital_jax.core.types import Params, State, World
+from orbital_jax.method import selection
+from orbital_jax.method.perception import influence_radius
+from orbital_jax.planners.base import Decision, Sense, nearest
+
 
 @dataclasses.dataclass(frozen=True)
 class DynamicWindow:

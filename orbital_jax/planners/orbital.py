@@ -15,10 +15,12 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from .. import control, orbital, perception, plus, selection
-from ..safe import safe_divide
-from ..types import PLUS_MECHANISMS, Geometry, Params, State, World
-from .base import Decision, Sense
+from orbital_jax.core.safe import safe_divide
+from orbital_jax.core.types import PLUS_MECHANISMS, Geometry, Params, State, World
+from orbital_jax.method import control, perception, selection
+from orbital_jax.method import orbit as orbital
+from orbital_jax.method import plus_mechanisms as plus
+from orbital_jax.planners.base import Decision, Sense
 
 
 @jax.tree_util.register_dataclass

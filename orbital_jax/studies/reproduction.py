@@ -10,9 +10,8 @@ import os
 
 import numpy as np
 
-from ..stats import wilson
-from .cells import ci, pct, spl
-
+from orbital_jax.studies.cells import ci, pct, spl
+from orbital_jax.survey.stats import wilson
 
 OVERLAPS = "0,0.25,0.5,0.75,1,1.5,2,inf"
 
@@ -43,7 +42,7 @@ def rate_curves(summary: dict, key: str, path: str, xlabel: str) -> str:
     the family parameter `key`, orbital and reactive."""
     from matplotlib.figure import Figure
 
-    from orbital_jax.plotting import save_figure
+    from orbital_jax.viz.plotting import save_figure
 
     fig = Figure(figsize=(13, 4.2), layout="constrained")
     axes = fig.subplots(1, 4, sharey=True)
@@ -73,7 +72,7 @@ def gain_curves(summary: dict, key: str, path: str, xlabel: str) -> str:
     one panel per reading that the survey paired (paper-faithful, and rule2-overlap if it ran)."""
     from matplotlib.figure import Figure
 
-    from orbital_jax.plotting import save_figure
+    from orbital_jax.viz.plotting import save_figure
 
     readings = [("", "paper-faithful Rule 2")] + [("rule2-overlap ", "Rule 2 kept only across overlapping circles")] * \
         any(label.startswith("rule2-overlap ") for label in summary["paired"])
@@ -165,7 +164,7 @@ def single_obstacle_worlds() -> list[dict]:
 
 def single_obstacle_table(folder: str, worlds: list[dict]) -> str:
     """Orbital against reactive on each single-obstacle world: path length and time."""
-    from orbital_jax import report
+    from orbital_jax.outputs import report
 
     rows = {(r["world"], r["mode"]): r for r in report.read_csv(os.path.join(folder, "runs.csv"))}
     lines = ["| obstacle at | offset [m] | path orbital / reactive [m] | time orbital / reactive [s] | gain |",
@@ -184,7 +183,8 @@ def fig3_fit() -> str:
     """The fig. 3 time labels against the two readings of the attraction law on the fig. 3 world: the
     time to target each predicts for a straight approach from the start, and the fitted gain K of
     v = K·d on the labels' last stretch (where only the attraction law acts)."""
-    from orbital_jax import Params, scenarios
+    from orbital_jax import Params
+    from orbital_jax.worlds import scenarios
 
     world = scenarios.fig3(Params())
     d0 = float(np.linalg.norm(np.asarray(world.target) - np.asarray(world.start)))

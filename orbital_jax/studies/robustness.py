@@ -7,10 +7,9 @@ import math
 
 import numpy as np
 
-from ..report import SurveyDataError
-from ..stats import wilson
-from .cells import pct
-
+from orbital_jax.outputs.report import SurveyDataError
+from orbital_jax.studies.cells import pct
+from orbital_jax.survey.stats import wilson
 
 # Each uncertainty: its levels (the first one is the noiseless run) and the axis label with its unit.
 LEVELS: dict[str, tuple[str, str]] = {
@@ -57,7 +56,7 @@ def plot(table: dict, key: str, path: str) -> str:
     with its 95 % Wilson band."""
     from matplotlib.figure import Figure
 
-    from orbital_jax.plotting import save_figure
+    from orbital_jax.viz.plotting import save_figure
 
     fig = Figure(figsize=(10, 4), layout="constrained")
     axes = fig.subplots(1, 2)
@@ -109,7 +108,7 @@ def table_text(table: dict, key: str) -> str:
 
 def ablation_modes() -> list[str]:
     """orbital, orbital-plus, and orbital-plus with each of its mechanisms off (`orbital-plus-no-…`)."""
-    from ..types import PLUS_MECHANISMS
+    from orbital_jax.core.types import PLUS_MECHANISMS
 
     return ["orbital", "orbital-plus"] + [f"orbital-plus-no-{m.replace('_', '-')}" for m in PLUS_MECHANISMS]
 

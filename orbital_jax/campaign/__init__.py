@@ -1,0 +1,1 @@
+"""Running a command: plans and chunks over processes, checkpoints for --resume, jax.distributed, the compile cache."""

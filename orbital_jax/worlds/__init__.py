@@ -1,0 +1,1 @@
+"""Worlds: the random families, the paper's figure scenarios, and world files."""
