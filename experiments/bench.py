@@ -28,15 +28,20 @@ import sys
 
 import numpy as np
 
-from experiments._cli import Parser, UsageError
+from experiments._cli import Parser, UsageError, key_value, param_value
+from orbital_jax.campaign.parallel import pin_to_core, use_all_cpu_cores
+from orbital_jax.outputs.runs_table import write_atomic
+from orbital_jax.planners.orbital import Orbital
+from orbital_jax.sim.simulate import planner_for
+from orbital_jax.studies import speed as bench
+from orbital_jax.survey import engine as survey
 
 
 def _mode_params(texts: list[str]) -> dict:
     """The --mode-param assignments, checked as orbital-survey checks --param."""
-    from experiments.survey import _key_value, _param_value
 
-    pairs = (_key_value(text, "--mode-param") for text in texts)
-    return {key: _param_value(key, value, "--mode-param") for key, value in pairs}
+    pairs = (key_value(text, "--mode-param") for text in texts)
+    return {key: param_value(key, value, "--mode-param") for key, value in pairs}
 
 
 def _counts(flag: str, text: str) -> list[int]:
@@ -104,9 +109,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
-    from orbital_jax.campaign.parallel import pin_to_core, use_all_cpu_cores
-    from orbital_jax.studies import speed as bench
-
     p = build_parser()
     try:
         args = p.parse_args(argv)
@@ -143,9 +145,6 @@ def main(argv=None) -> int:
     try:
         jax, base, num_steps, configs, worlds = bench.setup(args.modes.split(","))
         table_modes = [m for m in args.mode_table.split(",") if m]
-        from orbital_jax.planners.orbital import Orbital
-        from orbital_jax.sim.simulate import planner_for
-        from orbital_jax.survey import engine as survey
 
         table_base = base.replace(**_mode_params(args.mode_param))
         survey.make_configs(table_base, table_modes) if table_modes else None
@@ -215,7 +214,6 @@ def main(argv=None) -> int:
               f"({best_row['cpu_rate']:.3g} live world-steps per CPU second):")
         report["command"] = bench.command_table(command_sizes, cores, args.repeat, best_row, loop)
     if args.out:
-        from orbital_jax.outputs.report import write_atomic
 
         write_atomic(args.out, json.dumps(report, indent=1))
     return 0

@@ -17,12 +17,16 @@ import os
 import sys
 import tempfile
 
-from experiments._cli import Parser, UsageError, run_survey_quietly
+from experiments._cli import Parser, UsageError
+from experiments._study import run_survey_quietly
+from orbital_jax import Params
+from orbital_jax.campaign import compile_cache
+from orbital_jax.outputs import survey_folder
+from orbital_jax.survey.modes import MODES
+from orbital_jax.worlds import scenarios, worldfile
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from orbital_jax.worlds import scenarios
-
     named = ", ".join([*scenarios.SCENARIOS, *scenarios.TRAPS])
     p = Parser(prog="orbital-figures", description=__doc__.splitlines()[0])
     p.add_argument("--out", default="figures",
@@ -61,9 +65,6 @@ def _check_out(out: str) -> None:
 def _animated_scene(args):
     """(name, world, base params) of --animate or --worlds-file/--world, None for the figures; the modes
     are checked too. Bad input is a UsageError (or a WorldFileError, a ValueError)."""
-    from orbital_jax import Params
-    from orbital_jax.survey.modes import MODES
-    from orbital_jax.worlds import scenarios, worldfile
 
     if args.world is not None and not args.worlds_file or args.worlds_file and args.world is None:
         raise UsageError("--worlds-file and --world go together")
@@ -97,12 +98,10 @@ def main(argv=None) -> int:
         args = build_parser().parse_args(argv)
         if args.survey_worlds is not None and args.survey_worlds < 1:
             raise UsageError(f"--survey-worlds must be at least 1, got {args.survey_worlds}")
-        from orbital_jax.campaign import compile_cache
-        from orbital_jax.outputs import report
         from orbital_jax.viz import paper_figures, plotting, survey_plots
 
         compile_cache.enable()
-        data = report.load_survey(args.survey) if args.survey else None
+        data = survey_folder.load_survey(args.survey) if args.survey else None
         scene = _animated_scene(args)
         _check_out(args.out)
     except (UsageError, ValueError) as error:  # SurveyDataError is a ValueError

@@ -18,7 +18,7 @@ import numpy as np
 
 from experiments import survey
 from orbital_jax import Params
-from orbital_jax.outputs.report import write_atomic
+from orbital_jax.outputs.runs_table import write_atomic
 from orbital_jax.worlds import families as worlds
 from orbital_jax.worlds import scenarios
 from orbital_jax.worlds.worldfile import dumps, world_to_json

@@ -11,14 +11,12 @@ import argparse
 import os
 import sys
 
-from experiments._cli import (
-    Parser,
-    UsageError,
-    add_study_flags,
-    run_study,
-    study_survey,
-)
+from experiments._cli import Parser, UsageError
+from experiments._study import add_study_flags, run_study, study_survey
+from orbital_jax import Params
+from orbital_jax.outputs.runs_table import write_atomic
 from orbital_jax.studies import reproduction
+from orbital_jax.worlds.worldfile import dumps
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,9 +37,6 @@ def main(argv=None) -> int:
 
 def _studies(args) -> str:
     """Every study: its surveys, plots and tables; returns the tables (also written to tables.md)."""
-    from orbital_jax import Params
-    from orbital_jax.outputs.report import write_atomic
-    from orbital_jax.worlds.worldfile import dumps
 
     fig = lambda name: os.path.join(args.figures, name)  # noqa: E731
     tables = []

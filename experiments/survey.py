@@ -11,12 +11,46 @@ import argparse
 import itertools
 import math
 import os
+import signal
 import sys
 import time
 
+import jax
 import numpy as np
 
-from experiments._cli import Parser, UsageError, check_out_dir
+from experiments._cli import Parser, UsageError, check_out_dir, key_value, param_value
+from orbital_jax import Params, planners
+from orbital_jax.campaign import compile_cache, parallel
+from orbital_jax.campaign import runner as campaign
+from orbital_jax.campaign.checkpoint import FOLDER, Checkpoint
+from orbital_jax.campaign.runner import (
+    Options,
+    end_warnings,
+    fingerprint,
+    make_plan,
+    run_share,
+)
+from orbital_jax.core.types import PARAM_NAMES
+from orbital_jax.outputs import (
+    comparison,
+    runs_table,
+    summaries,
+    survey_folder,
+    terminal,
+)
+from orbital_jax.sim import simulate
+from orbital_jax.survey import modes as catalogue
+from orbital_jax.survey.engine import default_min_slots
+from orbital_jax.survey.modes import MODES
+from orbital_jax.timeline import mark, since_start
+from orbital_jax.worlds import families as worlds
+from orbital_jax.worlds.families import FAMILIES
+from orbital_jax.worlds.worldfile import (
+    WorldFileError,
+    check_params,
+    parse,
+    read,
+)
 
 # Random-world flags: None when not given, so that a world file given with them is an error, not ignored.
 RANDOM_WORLD_DEFAULTS = {"worlds": 1000, "family": "paper", "obstacles": 25}
@@ -25,10 +59,6 @@ FAMILY_KEYS = ("obstacles", "r_min", "r_max", "max_overlap", "obstacle_speed", "
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from orbital_jax.core.types import PARAM_NAMES
-    from orbital_jax.survey.modes import MODES
-    from orbital_jax.worlds.families import FAMILIES
-
     p = Parser(prog="orbital-survey", description=__doc__.splitlines()[0],
                epilog="Params, from lowest to highest precedence: the defaults (docs/reference.md), the world "
                       "file's \"params\", --param, --sweep; the modes set their own flags, which --param and "
@@ -120,36 +150,11 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
-def _key_value(text: str, flag: str) -> tuple[str, str]:
-    if "=" not in text:
-        raise UsageError(f"{flag} {text!r}: expected KEY=VALUE")
-    key, value = text.split("=", 1)
-    return key.strip(), value.strip()
-
-
-def _param_value(key: str, text: str, flag: str):
-    """A --param or --sweep value: true/false (or 1/0) for a switch, a number (inf where unlimited) else."""
-    from orbital_jax.core.types import FLAG_NAMES
-    from orbital_jax.worlds.worldfile import parse_param_value
-
-    words = {"true": True, "false": False, "1": True, "0": False}
-    if key in FLAG_NAMES:
-        if text.lower() not in words:
-            raise UsageError(f"{flag} {key}={text}: expected true or false (or 1, 0)")
-        value = words[text.lower()]
-    else:
-        try:
-            value = float(text)
-        except ValueError:
-            raise UsageError(f"{flag} {key}={text}: not a number") from None
-    return parse_param_value(key, value, where=flag)
-
-
 def _assignments(texts, flag: str) -> dict[str, str]:
     """KEY=VALUE texts as a dict; a key given twice is an error (the last one would silently win)."""
     out = {}
     for text in texts:
-        key, value = _key_value(text, flag)
+        key, value = key_value(text, flag)
         if key in out:
             raise UsageError(f"{flag} {key} is given twice")
         out[key] = value
@@ -158,17 +163,12 @@ def _assignments(texts, flag: str) -> dict[str, str]:
 
 def _configure(args):
     """Validate every flag and input; returns the campaign.Plan the run needs. Nothing is written here."""
-    from orbital_jax import Params
-    from orbital_jax.campaign.runner import make_plan
-    from orbital_jax.survey.modes import MODES
-    from orbital_jax.worlds import families as worlds
-    from orbital_jax.worlds.worldfile import check_params, parse, read
 
     given = [f"--{k}" for k in RANDOM_WORLD_DEFAULTS if getattr(args, k) is not None]
     given += [flag for flag in ("--family-param", "--family-sweep") if getattr(args, flag[2:].replace("-", "_"))]
     if args.worlds_file and given:
         raise UsageError(f"--worlds-file gives the worlds: leave out {' and '.join(given)}")
-    if args.obstacles is not None and any(_key_value(t, "--family-param")[0] == "obstacles" for t in args.family_param):
+    if args.obstacles is not None and any(key_value(t, "--family-param")[0] == "obstacles" for t in args.family_param):
         raise UsageError("--obstacles and --family-param obstacles: give one")
     for key, default in RANDOM_WORLD_DEFAULTS.items():
         setattr(args, key, default if getattr(args, key) is None else getattr(args, key))
@@ -183,7 +183,6 @@ def _configure(args):
                          f"{args.min_slots}")
     if args.lists not in ("auto", "off") and not (args.lists.isdigit() and int(args.lists) >= 1):
         raise UsageError(f"--lists {args.lists}: expected auto, off or a capacity of at least 1")
-    import jax
 
     available = len(jax.local_devices())
     if not 0 <= args.devices <= available:
@@ -193,7 +192,6 @@ def _configure(args):
         raise UsageError(f"--seed must be in [0, 2**32), got {args.seed}")
     if args.family not in worlds.FAMILIES:
         raise UsageError(f"--family {args.family!r}: choose one of {', '.join(worlds.FAMILIES)}")
-    from orbital_jax.survey import modes as catalogue
 
     for text in args.planner:  # before the modes are read: they may name these planners
         catalogue.add_planner(*catalogue.parse_planner(text))
@@ -212,9 +210,9 @@ def _configure(args):
         setters = [m for m in modes if key in MODES.get(m, {})]
         if setters:
             raise UsageError(f"--param {key}: the mode {setters[0]!r} sets it; choose the modes instead")
-    base = check_params(base.replace(**{k: _param_value(k, v, "--param") for k, v in overrides.items()}),
+    base = check_params(base.replace(**{k: param_value(k, v, "--param") for k, v in overrides.items()}),
                         where="--param")
-    sweep = {key: [_param_value(key, v, "--sweep") for v in values.split(",")]
+    sweep = {key: [param_value(key, v, "--sweep") for v in values.split(",")]
              for key, values in _assignments(args.sweep, "--sweep").items()}
     points = _family_points(args, set(overrides) | set(sweep))
     if "robot_radius" in args.family_fixed:  # the run's robot: every output that records the run sees it
@@ -238,10 +236,7 @@ def _configure(args):
 def _check_planner(config, batch) -> None:
     """One period of a user's planner traced (nothing runs) on the first world: a planner that fails there
     is one error line naming it, not a traceback from inside the compiled survey."""
-    import jax
 
-    from orbital_jax import planners
-    from orbital_jax.sim import simulate
 
     world = jax.tree.map(lambda a: np.asarray(a)[0], batch)
     try:
@@ -253,7 +248,6 @@ def _check_planner(config, batch) -> None:
 
 def _options(args):
     """The campaign.Options of the flags."""
-    from orbital_jax.campaign.runner import Options
 
     return Options(chunk=args.chunk, slots=args.slots, min_slots=args.min_slots, devices=args.devices,
                    dtype=np.float64 if args.x64 else np.float32, oracle=args.oracle,
@@ -311,7 +305,6 @@ def _family_points(args, param_keys: set) -> list[tuple[dict, float | None]]:
 
 def _make_family(args, point: dict):
     """The worlds.Family of a family point (its robot radius goes to Params instead)."""
-    from orbital_jax.worlds import families as worlds
 
     every = {"obstacles": args.obstacles, **args.family_fixed, **point}
     return worlds.make_family(args.family, **{k: v for k, v in every.items() if k != "robot_radius"})
@@ -354,11 +347,7 @@ def _check_process_flags(args) -> None:
 def _survey(args, plan, local=None) -> int:
     """Run the checked survey (as the `local` processes of campaign.run_plan, when --processes starts
     them), write its outputs and print its table; the exit status."""
-    import jax
 
-    from orbital_jax.campaign import runner as campaign
-    from orbital_jax.outputs import report
-    from orbital_jax.timeline import mark, since_start
 
     options = _options(args)
     started = time.perf_counter()
@@ -373,38 +362,38 @@ def _survey(args, plan, local=None) -> int:
     # local process 0 ran fig. 11's world beside its share, in its compiled program
     gain = checkpoint.recorded("fig11")["gain"] if local else campaign.fig11_gain(plan, options)
     mark("fig. 11 gain")
-    summary = report.survey_summary(plan, options, results, args.pairs, _worlds_block(args, plan), gain, wall,
+    summary = summaries.survey_summary(plan, options, results, args.pairs, _worlds_block(args, plan), gain, wall,
                                     load)
     parts = campaign.SharedOutputs(checkpoint.folder, local[0]) if local else None  # the local processes' texts
-    written = report.write_survey(args.out, plan, results, summary, args.plots, args.chunk, parts)
+    written = survey_folder.write_survey(args.out, plan, results, summary, args.chunk, parts)
+    if args.plots:
+        from orbital_jax.viz.survey_plots import (
+            survey_plots,  # deferred: matplotlib, only when asked
+        )
+
+        written += survey_plots(args.out)
     mark("outputs written")
     checkpoint.finish()  # the outputs are whole: the finished chunks are no longer needed
-    print(report.summary_table(summary))
-    print(report.params_line(plan))
+    print(terminal.summary_table(summary))
+    print(terminal.params_line(plan))
     print(f"{plan.num_worlds} worlds × {len(plan.configs)} configs in {since_start():.1f} s, the whole command "
           f"(compiling {summary['run']['compile_s']:.1f} s of it); outputs in {args.out}/")
     if args.compare:
-        new = report.read_csv(written[0])
-        found = report.differences(new, report.read_csv(args.compare), time_tol=args.tolerance)
+        new = runs_table.read_csv(written[0])
+        found = comparison.differences(new, runs_table.read_csv(args.compare), time_tol=args.tolerance)
         print(f"compared with {args.compare} (times within max({args.tolerance:g} s, 1 %) count as equal):")
-        print(report.compare_summary(found))
+        print(comparison.compare_summary(found))
         if found:
             return 1
     return 0
 
 
 def main(argv=None) -> int:
-    from orbital_jax import (
-        parallel,  # imports jax, which starts only once use_all_cpu_cores has run
-    )
-    from orbital_jax.timeline import mark
-
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = build_parser().parse_args(argv)
         mark("imports (Python, NumPy, JAX)", fresh=not args.local_share)
         if args.pin_core is not None:  # a --processes child: its parent reports an interrupt once
-            import signal
 
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             parallel.pin_to_core(args.pin_core)
@@ -415,11 +404,8 @@ def main(argv=None) -> int:
         chosen_devices = args.devices  # 0: not chosen (_configure sets it to every device)
         parallel.start_distributed(args.coordinator, args.num_processes, args.process_id)
         if args.x64:
-            import jax
 
             jax.config.update("jax_enable_x64", True)
-        from orbital_jax.campaign import compile_cache
-        from orbital_jax.worlds.worldfile import WorldFileError
 
         compile_cache.enable(args.no_compile_cache)
 
@@ -436,14 +422,11 @@ def main(argv=None) -> int:
                     plan.num_worlds * len(plan.configs), plan.num_worlds * len(plan.groups) * args.oracle)
             cores = parallel.local_cores(args.processes) if args.processes > 1 else None
             if not args.min_slots:  # each process's share of the jobs decides
-                from orbital_jax.survey.engine import default_min_slots
 
                 share = -(-plan.num_worlds // max(args.processes, args.num_processes))
                 args.min_slots = default_min_slots(share * len(plan.configs), args.slots)
             mark("input checked")
             if args.resume and not args.local_share:  # another configuration: refused before any work
-                from orbital_jax.campaign.checkpoint import FOLDER, Checkpoint
-                from orbital_jax.campaign.runner import fingerprint
 
                 found = Checkpoint(args.out, fingerprint(plan, _options(args), cores and len(cores))).check()
                 if not found and not args.resume_or_start:  # a mistyped --out would silently start afresh
@@ -459,7 +442,6 @@ def main(argv=None) -> int:
         return 130
     try:
         if args.local_share:  # a --processes child: its share of the worlds, kept on disk for the parent
-            from orbital_jax.campaign.runner import run_share
 
             run_share(plan, _options(args), args.out, args.process_id, args.num_processes)
             # Its results are written and closed (its chunks fsync'd). The interpreter's teardown (XLA's
@@ -468,7 +450,6 @@ def main(argv=None) -> int:
             sys.stderr.flush()
             os._exit(0)
         if args.pin_core is None and args.process_id == 0:
-            from orbital_jax.campaign.runner import end_warnings
 
             for line in end_warnings(plan, oracle=args.oracle):
                 print(f"orbital-survey: warning: {line}", file=sys.stderr)
@@ -479,7 +460,7 @@ def main(argv=None) -> int:
         print(f"orbital-survey: error: {error}; rerun with --resume to continue from the chunks kept on disk",
               file=sys.stderr)
         return 1
-    except KeyboardInterrupt:  # the outputs are written whole or not at all (report.write_atomic)
+    except KeyboardInterrupt:  # the outputs are written whole or not at all (runs_table.write_atomic)
         print("orbital-survey: interrupted; the outputs in --out are those of the last finished run; rerun "
               "with --resume to continue from the chunks this one finished", file=sys.stderr)
         return 130

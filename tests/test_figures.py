@@ -21,14 +21,15 @@ from matplotlib.text import Text  # noqa: E402
 from outputs import one_error_line  # noqa: E402
 
 from experiments import figures  # noqa: E402
-from orbital_jax import Params, traces  # noqa: E402
-from orbital_jax.outputs import report
+from orbital_jax import Params  # noqa: E402
+from orbital_jax.core import traces  # noqa: E402
+from orbital_jax.outputs import runs_table
 from orbital_jax.viz import paper_figures, plotting, survey_plots
 from orbital_jax.worlds import scenarios
 
 EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_worlds.json")
 
-EXPECTED = paper_figures.FIGURE_FILES + report.SURVEY_FILES
+EXPECTED = paper_figures.FIGURE_FILES + runs_table.SURVEY_FILES
 
 
 @pytest.fixture(scope="module")

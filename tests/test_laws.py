@@ -21,7 +21,7 @@ from orbital_jax.method import control, perception, selection
 from orbital_jax.method import orbit as orbital
 from orbital_jax.method.control import CLOCKWISE, COUNTER_CLOCKWISE
 from orbital_jax.planners.orbital import Orbital
-from orbital_jax.reference import engine as reference
+from orbital_jax.reference import laws
 from orbital_jax.sim.noise import Noise
 
 SLOTS = 3  # obstacle slots of every constructed world in this module (one compiled rollout)
@@ -485,7 +485,7 @@ def test_saturate_with_a_zero_limit_follows_the_reference(v_max, w_max):
         for keep_ratio in (True, False):
             with jax.enable_x64(True):
                 got = control.saturate(jnp.float64(v), jnp.float64(w), v_max, w_max, keep_ratio)
-            want = reference.saturate(v, w, v_max, w_max, keep_ratio)
+            want = laws.saturate(v, w, v_max, w_max, keep_ratio)
             np.testing.assert_allclose([float(x) for x in got], want, rtol=1e-12, err_msg=f"{v=} {w=} {keep_ratio=}")
 
 

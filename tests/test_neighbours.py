@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from orbital_jax import Params, make_world, stack_worlds
-from orbital_jax.campaign.runner import _pad_slots
+from orbital_jax.core.tree import pad_slots
 from orbital_jax.method import perception, selection
 from orbital_jax.survey import engine as survey
 from orbital_jax.survey import neighbours
@@ -35,7 +35,7 @@ def _family_worlds(params: Params):
         else:
             moving = batch
     slots = max(b.obstacles.shape[1] for b in standing)
-    return jax.tree.map(lambda *a: np.concatenate(a), *[_pad_slots(b, slots) for b in standing]), moving
+    return jax.tree.map(lambda *a: np.concatenate(a), *[pad_slots(b, slots) for b in standing]), moving
 
 
 def _outcomes_equal(a: dict, b: dict) -> list[str]:

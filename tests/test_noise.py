@@ -21,6 +21,7 @@ import orbital_jax as oj
 from orbital_jax.core.types import Motion, make_world
 from orbital_jax.reference import engine as reference
 from orbital_jax.sim import motion, noise
+from orbital_jax.sim.simulate import planner_for
 from orbital_jax.survey import engine as survey
 from orbital_jax.worlds import families as worlds
 from orbital_jax.worlds import worldfile
@@ -106,7 +107,7 @@ def _reference_agreement(mode, planner, count, num_steps, speed=0.1):
     params = oj.Params(**NOISY).replace(**survey.MODES[mode])
     with jax.enable_x64(True):
         batch = _paper(count, speed)
-        out, traj = _batched(num_steps, oj.simulate.planner_for(params, planner))(batch, params)
+        out, traj = _batched(num_steps, planner_for(params, planner))(batch, params)
         out, traj = jax.tree.map(np.asarray, (out, traj))
         gaps, agree = [], []
         for i in range(count):

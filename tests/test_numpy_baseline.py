@@ -23,6 +23,7 @@ import pytest
 from outputs import badly_formed
 
 import orbital_jax as oj
+from orbital_jax.core.types import OUTCOME_NAMES
 from orbital_jax.planners.orbital import Orbital
 from orbital_jax.reference import engine as reference
 from orbital_jax.reference import numpy_baseline
@@ -111,7 +112,7 @@ def test_options_change_nothing_and_stats_count_live_periods(runs, batch):
     compact, compact_stats = _strict_rollout(batch, params, n, compact=True, return_stats=True)
     full, full_stats = _strict_rollout(batch, params, n, stop_when_done=False, return_stats=True)
     compact_full, compact_full_stats = _strict_rollout(batch, params, n, False, compact=True, return_stats=True)
-    for name in oj.types.OUTCOME_NAMES:
+    for name in OUTCOME_NAMES:
         for variant in (compact, full, compact_full):
             assert np.array_equal(getattr(variant, name), getattr(out, name), equal_nan=True), name
     live = int(out.steps.sum())  # a live world does one period per iteration, a finished one none
@@ -147,7 +148,7 @@ def test_singular_points_and_rule1_ties(orbital):
         assert not badly_formed(out, infinite_clearance=True), badly_formed(out, infinite_clearance=True)
         for i, world in enumerate(specials):
             ref = reference.rollout(world, params, n)
-            for name in oj.types.OUTCOME_NAMES:
+            for name in OUTCOME_NAMES:
                 want = getattr(ref, name)
                 if isinstance(want, bool):
                     assert bool(getattr(out, name)[i]) == want, f"world {i}, {n} steps: {name}"
@@ -177,7 +178,7 @@ def test_float32_follows_the_worlds_dtype(batch):
     batch32 = jax.tree.map(lambda a: a.astype(np.float32) if a.dtype == np.float64 else a, batch)
     out32 = _strict_rollout(batch32, oj.Params(), 2000)
     out64 = numpy_baseline.rollout(batch, oj.Params(), 2000)
-    for name in oj.types.OUTCOME_NAMES:
+    for name in OUTCOME_NAMES:
         value = getattr(out32, name)
         if np.issubdtype(value.dtype, np.floating):
             assert value.dtype == np.float32, name

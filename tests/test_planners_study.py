@@ -6,7 +6,7 @@ import pytest
 from outputs import one_error_line
 
 import orbital_jax as oj
-from experiments import planners as planners_cli
+from experiments import planners_study as planners_cli
 from orbital_jax.studies import planners_study as planners
 
 

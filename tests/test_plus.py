@@ -16,6 +16,7 @@ import orbital_jax as oj
 from orbital_jax.method import control
 from orbital_jax.method import plus_mechanisms as plus
 from orbital_jax.reference import engine as reference
+from orbital_jax.reference import laws
 from orbital_jax.survey.modes import MODES
 from orbital_jax.worlds import families as worlds
 
@@ -95,7 +96,7 @@ def test_safe_speed_ends_every_step_outside_every_obstacle():
                 assert abs(w_safe) <= float(params.w_max)
             else:
                 assert not would_enter and w_safe == 0.3
-            ref = reference.safe_speed(v, 0.3, tuple(p), theta, int(direction), reference.read_world(world),
+            ref = laws.safe_speed(v, 0.3, tuple(p), theta, int(direction), reference.read_world(world),
                                        reference.read_params(params))
             assert ref == pytest.approx((v_safe, w_safe), abs=1e-12)
     assert cut > 10  # the bound did bind in many trials
@@ -124,11 +125,11 @@ def test_tangent_approach_turn_rate_is_the_derivative_of_its_heading():
             step = float(params.speed) * h * eps
             numeric = (theta_d(rel + step) - theta_d(rel - step)) / (2 * eps)
             assert float(w) == pytest.approx(numeric, abs=1e-6)
-            assert float(theta_e) == pytest.approx(reference.wrap(theta_d(rel) - theta), abs=1e-9)
+            assert float(theta_e) == pytest.approx(laws.wrap(theta_d(rel) - theta), abs=1e-9)
         for angle in np.linspace(-3, 3, 7):
             rel = 1.5 * np.array([math.cos(angle), math.sin(angle)]) * (1 + 1e-9)
             for direction in (-1.0, 1.0):
                 on_cycle = float(control.desired_heading(jnp.asarray(rel), 1.5, direction))
                 _, theta_e = control.tangent_approach(jnp.asarray(rel), jnp.array([1.0, 0.0]), 1.5, direction,
                                                       params, 0.0)
-                assert float(theta_e) == pytest.approx(reference.wrap(on_cycle), abs=1e-4)
+                assert float(theta_e) == pytest.approx(laws.wrap(on_cycle), abs=1e-4)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from outputs import one_error_line
 
-from experiments import plus as plus_cli
+from experiments import plus_study as plus_cli
 from orbital_jax.studies import plus_study as plus
 
 

@@ -28,6 +28,7 @@ import orbital_jax as oj
 from orbital_jax.method.control import CLOCKWISE, COUNTER_CLOCKWISE
 from orbital_jax.planners.orbital import Orbital
 from orbital_jax.reference import engine as reference
+from orbital_jax.reference import laws
 from orbital_jax.sim.noise import Noise
 from orbital_jax.survey.modes import MODES
 from orbital_jax.worlds import families as worlds
@@ -75,18 +76,18 @@ def _margins(state, scene, params):
     p, target = state.pose[:2], scene.target
     margins = []
     perceived = {}
-    margin, xi = reference.orbit_margins(reference.geometry(scene, params), params)
+    margin, xi = laws.orbit_margins(reference.geometry(scene, params), params)
     for i, cx, cy, ro in scene.obstacles:
-        q = reference.perceive(p, (cx, cy, ro), target, params, margin[i])
+        q = laws.perceive(p, (cx, cy, ro), target, params, margin[i])
         perceived[i] = (q, (cx, cy))
         margins.append(abs((q.d_seg if params.orbital else q.d_ro) - q.r_infl))
-    candidates = {i: q for i, (q, _) in perceived.items() if reference.constrained(q, params)}
+    candidates = {i: q for i, (q, _) in perceived.items() if laws.constrained(q, params)}
     if candidates:
         ranked = sorted(q.d_ro - q.r_infl for q in candidates.values())
         if len(ranked) > 1:
             margins.append(ranked[1] - ranked[0])
-        k = reference.rule1(candidates, params, xi)
-        x_o, y_o = reference.obstacle_frame(p, perceived[k][1], target)
+        k = laws.rule1(candidates, params, xi)
+        x_o, y_o = laws.obstacle_frame(p, perceived[k][1], target)
         margins += [abs(x_o), abs(y_o)]
         if params.rule2_overlap and state.avoiding and state.obstacle != k:
             (q_k, c_k), (q_prev, c_prev) = perceived[k], perceived[state.obstacle]
@@ -178,7 +179,8 @@ def test_float32_outcomes_match_reference_on_nearly_all_worlds(runs):
     """float32 (the default) against the float64 reference: same reached/collided on ≥ 90 % of worlds."""
     params, n, batch, out64, _ = runs
     batch32 = jax.tree.map(lambda a: a.astype(np.float32) if a.dtype == np.float64 else a, batch)
-    out32 = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, n, planner=Orbital(), noise=Noise()), in_axes=(0, None)))(batch32, params)
+    run32 = jax.jit(jax.vmap(lambda w, p: oj.rollout(w, p, n, planner=Orbital(), noise=Noise()), in_axes=(0, None)))
+    out32 = run32(batch32, params)
     same = (np.asarray(out32.reached) == out64.reached) & (np.asarray(out32.collided) == out64.collided)
     print(f"\nfloat32 vs float64 outcome agreement: {same.mean():.1%} of {NUM_WORLDS} worlds")
     assert same.mean() >= 0.9

@@ -7,7 +7,7 @@ from __future__ import annotations
 import os
 
 from experiments import survey as cli
-from orbital_jax.outputs import report
+from orbital_jax.outputs import comparison, runs_table
 
 FOLDER = os.path.join(os.path.dirname(__file__), "regression")
 
@@ -17,6 +17,6 @@ def test_regression_worlds_keep_their_outcomes(tmp_path):
     status = cli.main(["--worlds-file", os.path.join(FOLDER, "worlds.json"), "--out", str(out),
                        "--no-progress", "--chunk", "128"])
     assert status == 0
-    diffs = report.compare(report.read_csv(str(out / "runs.csv")),
-                           report.read_csv(os.path.join(FOLDER, "expected.csv")))
+    diffs = comparison.compare(runs_table.read_csv(str(out / "runs.csv")),
+                           runs_table.read_csv(os.path.join(FOLDER, "expected.csv")))
     assert not diffs, f"{len(diffs)} regression difference(s):\n" + "\n".join(diffs)

@@ -7,7 +7,7 @@ import os
 import pytest
 from outputs import one_error_line
 
-from experiments import robustness as robustness_cli
+from experiments import robustness_study as robustness_cli
 from orbital_jax.studies import robustness
 
 

@@ -14,7 +14,7 @@ from experiments import survey as cli
 from orbital_jax import Params, init_state, num_steps_for, rollout, step
 from orbital_jax.core import traces
 from orbital_jax.core.types import OUTCOME_NAMES
-from orbital_jax.outputs import report
+from orbital_jax.outputs import comparison, runs_table
 from orbital_jax.sim.metrics import outcome
 from orbital_jax.sim.noise import Noise
 from orbital_jax.survey import engine as survey
@@ -207,7 +207,7 @@ def test_sweep_gives_one_summary_row_per_grid_point(tmp_path):
     assert status == 0
     summary = json.loads((out / "summary.json").read_text())
     assert len(summary["configs"]) == 2 * 2 * 2 and len(summary["paired"]) == 4
-    rows = report.read_csv(str(out / "runs.csv"))
+    rows = runs_table.read_csv(str(out / "runs.csv"))
     assert len(rows) == 8 * 8 and {r["margin"] for r in rows} == {"0.4", "0.6"}
 
 
@@ -216,28 +216,28 @@ def test_failures_round_trip_through_worlds_file(tmp_path):
     assert status == 0
     failed = json.loads((out / "failures.json").read_text())
     assert failed["worlds"], "dense worlds should give some failures to replay"
-    first = {(r["world"], r["mode"]): r for r in report.read_csv(str(out / "runs.csv"))}
+    first = {(r["world"], r["mode"]): r for r in runs_table.read_csv(str(out / "runs.csv"))}
     status, replay = _run(tmp_path, "replay", "--worlds-file", str(out / "failures.json"))
     assert status == 0
-    rows = report.read_csv(str(replay / "runs.csv"))
+    rows = runs_table.read_csv(str(replay / "runs.csv"))
     # the replay keeps the original world ids (not 0, 1, ...), and each world gives its original results
     assert [r["world"] for r in rows if r["mode"] == "orbital"] == [str(w["id"]) for w in failed["worlds"]]
     assert {r["world"] for r in rows} != {str(i) for i in range(len(failed["worlds"]))}
     for row in rows:
         old = first[(row["world"], row["mode"])]
-        for name in report.OUTCOME_COLUMNS + ("time_to_target", "switches", "steps"):
+        for name in runs_table.OUTCOME_COLUMNS + ("time_to_target", "switches", "steps"):
             assert row[name] == old[name], (row["world"], row["mode"], name)
 
 
 def _write_rows(path, rows):
     header = list(rows[0])
-    path.write_text(report.csv_text([header] + [[r[h] for h in header] for r in rows]))
+    path.write_text(runs_table.csv_text([header] + [[r[h] for h in header] for r in rows]))
     return str(path)
 
 
 def test_compare_summarises_changes_with_exit_status_1(tmp_path, capsys):
     status, out = _run(tmp_path, "base", "--worlds", "8")
-    rows = report.read_csv(str(out / "runs.csv"))
+    rows = runs_table.read_csv(str(out / "runs.csv"))
     flipped = rows[3]
     flipped["reached"] = "0" if flipped["reached"] == "1" else "1"
     moved = next(r for r in rows if r["time_to_target"] and r is not flipped)
@@ -275,7 +275,7 @@ def test_compare_against_a_baseline_of_another_size_counts_the_rows_of_one_table
 
 def test_resume_or_start_starts_afresh_where_there_is_nothing_to_resume(tmp_path):
     status, out = _run(tmp_path, "fresh", "--worlds", "4", "--resume-or-start")
-    assert status == 0 and len(report.read_csv(str(out / "runs.csv"))) == 8
+    assert status == 0 and len(runs_table.read_csv(str(out / "runs.csv"))) == 8
 
 
 def test_compare_summary_counts_columns_and_finds_the_largest_change():
@@ -284,21 +284,22 @@ def test_compare_summary_counts_columns_and_finds_the_largest_change():
                                         "time_to_target": time}
     baseline = [row(0, "1", "10"), row(1, "1", "20"), row(2, "1", "30"), row(3, "0", "")]
     new = [row(0, "1", "10.2"), row(1, "1", "23"), row(2, "1", "25"), row(3, "1", "40")]
-    diffs = report.differences(new, baseline)
-    assert report.compare_summary(diffs).splitlines() == [
+    diffs = comparison.differences(new, baseline)
+    assert comparison.compare_summary(diffs).splitlines() == [
         "3 of the 4 rows both tables hold differ: time_to_target 2, reached 1, success 1",
         "largest change: time_to_target at world=2, mode=orbital: 30 -> 25 (-5 s)"]
-    assert report.compare_summary(report.differences(new, baseline, time_tol=5)).splitlines() == [
+    assert comparison.compare_summary(comparison.differences(new, baseline, time_tol=5)).splitlines() == [
         "1 of the 4 rows both tables hold differ: reached 1, success 1",
         "largest change: reached at world=3, mode=orbital: 0 -> 1"]
-    assert report.compare(new[1:], baseline) == ["world=1, mode=orbital: time_to_target 20 -> 23",
+    assert comparison.compare(new[1:], baseline) == ["world=1, mode=orbital: time_to_target 20 -> 23",
                                                  "world=2, mode=orbital: time_to_target 30 -> 25",
                                                  "world=3, mode=orbital: reached 0 -> 1",
                                                  "world=3, mode=orbital: success 0 -> 1",
                                                  "world=0, mode=orbital: missing from this run"]
-    assert report.compare_summary(report.differences(new[1:], baseline)).splitlines()[-1] == \
+    assert comparison.compare_summary(comparison.differences(new[1:], baseline)).splitlines()[-1] == \
         "1 row only in the baseline: world=0, mode=orbital"
-    assert report.compare_summary(report.differences(baseline, baseline)) == "no difference in the 4 rows both tables hold"
+    same = comparison.compare_summary(comparison.differences(baseline, baseline))
+    assert same == "no difference in the 4 rows both tables hold"
 
 
 
@@ -394,7 +395,7 @@ def test_streamed_world_file_is_the_whole_document(count):
 
 def test_write_atomic_streams_text_pieces_and_leaves_nothing_on_error(tmp_path):
     path = tmp_path / "out.json"
-    report.write_atomic(str(path), (piece for piece in ["{", '"a": 1', "}"]))
+    runs_table.write_atomic(str(path), (piece for piece in ["{", '"a": 1', "}"]))
     assert path.read_text() == '{"a": 1}'
 
     def broken():
@@ -402,7 +403,7 @@ def test_write_atomic_streams_text_pieces_and_leaves_nothing_on_error(tmp_path):
         raise RuntimeError("disk full")
 
     with pytest.raises(RuntimeError):
-        report.write_atomic(str(tmp_path / "bad.json"), broken())
+        runs_table.write_atomic(str(tmp_path / "bad.json"), broken())
     assert sorted(os.listdir(tmp_path)) == ["out.json"]
 
 

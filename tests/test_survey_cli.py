@@ -13,8 +13,8 @@ import pytest
 from experiments import survey as cli
 from orbital_jax.campaign import runner as campaign
 from orbital_jax.core import traces
-from orbital_jax.outputs import report
-from orbital_jax.outputs.report import SURVEY_FILES, SURVEY_OUTPUTS
+from orbital_jax.outputs import runs_table
+from orbital_jax.outputs.runs_table import SURVEY_FILES, SURVEY_OUTPUTS
 
 WORLDS = ["--worlds", "6", "--chunk", "6", "--modes", "orbital", "--no-progress"]
 EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_worlds.json")
@@ -23,7 +23,7 @@ EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_worlds.
 def _survey(out, *flags):
     status = cli.main(["--out", str(out), *WORLDS, *flags])
     assert status == 0
-    return report.read_csv(str(out / "runs.csv"))
+    return runs_table.read_csv(str(out / "runs.csv"))
 
 
 # (worlds, field, sweep values, the value checked against a --param run). dt and t_max set the static
@@ -41,9 +41,9 @@ def test_a_sweep_point_equals_a_run_with_that_value_as_param(tmp_path, source, k
     swept = cli.main(["--out", str(tmp_path / "sweep"), *flags, "--sweep", f"{key}={values}"])
     alone = cli.main(["--out", str(tmp_path / "param"), *flags, "--param", f"{key}={value}"])
     assert swept == alone == 0
-    point = [{k: v for k, v in r.items() if k != key} for r in report.read_csv(str(tmp_path / "sweep" / "runs.csv"))
+    point = [{k: v for k, v in r.items() if k != key} for r in runs_table.read_csv(str(tmp_path / "sweep" / "runs.csv"))
              if float(r[key]) == float(value)]
-    assert point == report.read_csv(str(tmp_path / "param" / "runs.csv"))
+    assert point == runs_table.read_csv(str(tmp_path / "param" / "runs.csv"))
     if source == "file":  # the rows are named by the file's ids (its position where a world gives none)
         raw = json.loads(open(EXAMPLE).read())["worlds"]
         assert [r["world"] for r in point] == [str(w.get("id", i)) for i, w in enumerate(raw)] == ["7", "12", "2"]
@@ -196,11 +196,11 @@ def test_a_family_sweep_point_equals_a_run_with_that_family_param(tmp_path):
     assert traces.count("chunk") - traced <= 1  # the six points share one compiled program
     assert cli.main(["--out", str(tmp_path / "one"), *flags, "--family-param", "max_overlap=0.5",
                      "--family-param", "robot_radius=0.6"]) == 0
-    rows = report.read_csv(str(tmp_path / "sweep" / "runs.csv"))
+    rows = runs_table.read_csv(str(tmp_path / "sweep" / "runs.csv"))
     assert len(rows) == 6 * 2 * 3 * 2 and {r["max_overlap"] for r in rows} == {"0", "0.5", "inf"}
     point = [{k: v for k, v in r.items() if k not in ("max_overlap", "robot_radius")} for r in rows
              if r["max_overlap"] == "0.5" and r["robot_radius"] == "0.6"]
-    assert point == report.read_csv(str(tmp_path / "one" / "runs.csv"))
+    assert point == runs_table.read_csv(str(tmp_path / "one" / "runs.csv"))
     for name in ("summary.json", "failures.json"):  # the run's robot is recorded where a replay reads it
         recorded = json.loads((tmp_path / "one" / name).read_text())
         assert (recorded["run"] if name == "summary.json" else recorded)["params"]["robot_radius"] == 0.6
@@ -212,13 +212,13 @@ def test_a_family_sweep_point_equals_a_run_with_that_family_param(tmp_path):
     assert cli.main(["--out", str(tmp_path / "plain"), *flags]) == 0
     default = [{k: v for k, v in r.items() if k not in ("max_overlap", "robot_radius")} for r in rows
                if r["max_overlap"] == "inf" and r["robot_radius"] == "0.8"]
-    assert default == report.read_csv(str(tmp_path / "plain" / "runs.csv"))
+    assert default == runs_table.read_csv(str(tmp_path / "plain" / "runs.csv"))
 
 
 def test_oracle_columns_spl_and_the_variants_paired(tmp_path, capsys):
     flags = WORLDS[:4] + ["--no-progress", "--modes", "orbital,reactive,orbital-rule2-overlap,reactive-rule2-overlap"]
     assert cli.main(["--out", str(tmp_path / "a"), *flags]) == 0
-    rows = report.read_csv(str(tmp_path / "a" / "runs.csv"))
+    rows = runs_table.read_csv(str(tmp_path / "a" / "runs.csv"))
     assert all(r["passable"] == "1" and float(r["shortest_path"]) >= 14 * 2 ** 0.5 - 1e-6 for r in rows)
     for r in rows:  # a robot that reached never beat the shortest path by more than the target's radius
         if r["reached"] == "1":
@@ -229,7 +229,7 @@ def test_oracle_columns_spl_and_the_variants_paired(tmp_path, capsys):
         assert 0 <= config["spl"] <= config["success_rate_passable"] <= 1 and config["passable_rate"] == 1
     assert "gain of mean times" in capsys.readouterr().out
     assert cli.main(["--out", str(tmp_path / "b"), *flags, "--no-oracle"]) == 0
-    assert "passable" not in report.read_csv(str(tmp_path / "b" / "runs.csv"))[0]
+    assert "passable" not in runs_table.read_csv(str(tmp_path / "b" / "runs.csv"))[0]
     assert "spl" not in json.loads((tmp_path / "b" / "summary.json").read_text())["configs"]["orbital"]
 
 
@@ -253,7 +253,7 @@ def test_pair_computes_the_gain_of_the_first_mode_over_the_second(tmp_path):
     pair = summary["paired"]["reactive:orbital"]
     assert pair["modes"] == ["reactive", "orbital"]
     times = {}
-    for row in report.read_csv(str(out / "runs.csv")):
+    for row in runs_table.read_csv(str(out / "runs.csv")):
         if row["reached"] == "1":
             times.setdefault(row["world"], {})[row["mode"]] = float(row["time_to_target"])
     gains = [1 - t["reactive"] / t["orbital"] for t in times.values() if len(t) == 2]
@@ -272,7 +272,7 @@ def test_every_planner_runs_on_the_same_worlds_in_one_command(tmp_path):
     out = tmp_path / "out"
     assert cli.main(["--worlds-file", str(path), "--modes", ",".join(modes), "--param", "t_max=40",
                      "--out", str(out), "--no-progress"]) == 0
-    rows = report.read_csv(str(out / "runs.csv"))
+    rows = runs_table.read_csv(str(out / "runs.csv"))
     assert sorted((r["world"], r["mode"]) for r in rows) == sorted((w, m) for w in ("4", "9") for m in modes)
     summary = json.loads((out / "summary.json").read_text())
     assert list(summary["paired"]) == ["all worlds", "apf:orbital", "dwa:orbital", "dwa-pythonrobotics:orbital"]
@@ -339,7 +339,7 @@ def test_a_noisy_survey_of_moving_obstacles_replays_its_failures(tmp_path, capsy
     assert failed and all("noise_key" in w and "bounds" in w and len(w["obstacles"][0]) == 5 for w in failed)
     assert cli.main(["--out", str(tmp_path / "again"), "--worlds-file", str(tmp_path / "first" / "failures.json"),
                      *flags]) == 0
-    again = {r["world"]: r for r in report.read_csv(str(tmp_path / "again" / "runs.csv"))}
+    again = {r["world"]: r for r in runs_table.read_csv(str(tmp_path / "again" / "runs.csv"))}
     columns = ("reached", "collided", "time_to_target", "collision_time", "path_length", "min_clearance", "steps")
     for row in first:
         if row["world"] in again:

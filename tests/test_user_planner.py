@@ -17,7 +17,7 @@ from outputs import one_error_line
 import orbital_jax as oj
 from experiments import survey as cli
 from orbital_jax import planners
-from orbital_jax.outputs import report
+from orbital_jax.outputs import runs_table
 from orbital_jax.worlds import families as worlds
 
 EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "docs", "example_planner.py")
@@ -33,7 +33,7 @@ def example():
 def test_a_planner_from_a_file_runs_in_the_survey_command(tmp_path):
     out = tmp_path / "run"
     assert cli.main(["--planner", EXAMPLE + ":Steer", "--modes", "orbital,Steer", "--out", str(out), *FLAGS]) == 0
-    rows = report.read_csv(str(out / "runs.csv"))
+    rows = runs_table.read_csv(str(out / "runs.csv"))
     assert [r["world"] for r in rows if r["mode"] == "Steer"] == [str(i) for i in range(6)]
     summary = json.loads((out / "summary.json").read_text())
     steer = summary["configs"]["Steer"]
@@ -78,7 +78,7 @@ def test_a_planner_from_a_module_on_the_path_and_from_an_entry_point(tmp_path, m
     out = tmp_path / "run"
     assert cli.main(["--planner", "steer-path=my_planners:Steer", "--modes", "steer-path,steer-installed",
                      "--out", str(out), *FLAGS]) == 0
-    rows = report.read_csv(str(out / "runs.csv"))
+    rows = runs_table.read_csv(str(out / "runs.csv"))
     by_mode = {m: [(r["reached"], r["steps"]) for r in rows if r["mode"] == m] for m in ("steer-path", "steer-installed")}
     assert len(by_mode["steer-path"]) == 6 and by_mode["steer-path"] == by_mode["steer-installed"]
 

@@ -1,1 +1,2 @@
-"""Running a command: plans and chunks over processes, checkpoints for --resume, jax.distributed, the compile cache."""
+"""Running a command: plans and chunks over processes, checkpoints for --resume, jax.distributed, the
+compile cache."""

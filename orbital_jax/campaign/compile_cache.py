@@ -14,6 +14,8 @@ from __future__ import annotations
 import os
 from typing import Mapping
 
+import jax
+
 ENV = "ORBITAL_JAX_COMPILE_CACHE"
 OFF = ("off", "0", "false", "no", "none")
 
@@ -48,7 +50,6 @@ def _count(event: str, **_) -> None:
 def enable(disabled: bool = False) -> str | None:
     """Point JAX at `cache_dir(disabled)` (or turn its cache off) before the first compilation; programs
     that compile in under half a second are not stored. Returns the folder."""
-    import jax
 
     if not _LISTENING:
         jax.monitoring.register_event_listener(_count)

@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import os
 import re
+import signal
 import socket
 import subprocess
 import sys
 import threading
 import time
 
+import jax
 import numpy as np
 
 
@@ -45,7 +47,6 @@ def start_distributed(coordinator: str | None, num_processes: int, process_id: i
         return
     if num_processes < 1 or not 0 <= process_id < num_processes:
         raise ValueError(f"--process-id {process_id} must be in [0, --num-processes {num_processes})")
-    import jax
 
     jax.config.update("jax_cpu_collectives_implementation", "gloo")
     jax.distributed.initialize(coordinator, num_processes, process_id)
@@ -66,7 +67,6 @@ def default_processes(jobs: int, oracle_worlds: int) -> int:
     """The local process count that runs a survey of `jobs` jobs (and `oracle_worlds` shortest paths)
     fastest end to end: one per core on a multi-core CPU when the measured saving beats the start-up
     (constants above), else 1."""
-    import jax
 
     cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1
     if jax.default_backend() != "cpu" or cores < 2:
@@ -117,7 +117,6 @@ def run_local_processes(module: str, argv: list[str], cores: list[int]) -> int:
     share, `campaign.run_share`); the exit status. On a CPU this is faster than one host device per core
     in one process, whose devices share XLA's thread pool across the cores (docs/benchmarks.md). The
     first process to fail stops the others; so does a SIGTERM or SIGHUP to this one."""
-    import signal
 
     def stop(signum, _frame):
         raise SystemExit(128 + signum)

@@ -18,9 +18,40 @@ from typing import Callable, Sequence
 
 import jax
 import numpy as np
+from jax.experimental import multihost_utils
+from tqdm.auto import tqdm
 
 from orbital_jax.campaign import compile_cache
-from orbital_jax.core.types import Params, World
+from orbital_jax.campaign.checkpoint import Checkpoint
+from orbital_jax.campaign.parallel import world_share
+from orbital_jax.core import tree
+from orbital_jax.core.types import Params, World, stack_worlds
+from orbital_jax.oracle.batch import compile_in_background, shortest_paths
+from orbital_jax.outputs.failures import failure_entries
+from orbital_jax.outputs.runs_table import config_rows, write_atomic
+from orbital_jax.survey.engine import (
+    REFILL_EVERY,
+    empty_results,
+    horizon,
+    make_configs,
+    run,
+    slicer,
+    world_groups,
+)
+from orbital_jax.survey.modes import PLUGINS
+from orbital_jax.survey.neighbours import auto_capacities
+from orbital_jax.timeline import mark
+from orbital_jax.worlds import families as worlds
+from orbital_jax.worlds import scenarios
+from orbital_jax.worlds.families import FAMILY_PARAMS
+from orbital_jax.worlds.worldfile import (
+    build,
+    check_params,
+    ends_in_influence,
+    params_to_json,
+    separated,
+    world_ids,
+)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -66,8 +97,6 @@ class Plan:
         """The candidate-list capacity of group g's orbital and reactive configurations (`survey.run`'s
         `lists`): `lists` itself for both when a number, None when "off"; with "auto", from the group's
         family (`neighbours.auto_capacities`), and None for a world file."""
-        from orbital_jax.survey.engine import REFILL_EVERY
-        from orbital_jax.survey.neighbours import auto_capacities
 
         family = self.families[g]
         if lists == "off" or (lists == "auto" and family is None):
@@ -83,10 +112,6 @@ def make_plan(base: Params, modes: Sequence[str], sweep: dict, points: Sequence[
     values, the robot radius it sets or None, its worlds.Family); the worlds are `num_worlds` random ones
     of each point's family, or the `raw_worlds` parsed from `worlds_file` (its params already in `base`;
     points then [({}, None, None)]), each group's built with its own params and checked before any work."""
-    from orbital_jax import stack_worlds
-    from orbital_jax.survey.engine import horizon, make_configs, slicer, world_groups
-    from orbital_jax.worlds import families as worlds
-    from orbital_jax.worlds.worldfile import build, check_params, world_ids
 
     configs, groups, families = [], [], []
     for point, robot, family in points:  # every family point: its modes × sweep grid, on its own worlds
@@ -118,28 +143,10 @@ def make_plan(base: Params, modes: Sequence[str], sweep: dict, points: Sequence[
 
         def world_chunk(indices, g):
             batch = worlds.generate(seed, indices, families[g], params=configs[groups[g][0]].params)
-            return _pad_slots(batch, slots)
+            return tree.pad_slots(batch, slots)
 
     return Plan(base, configs, groups, ids, world_chunk, horizon(configs), families, seed, worlds_file, digest,
                 moving)
-
-
-def _pad_slots(batch: World, slots: int) -> World:
-    """A World batch with its obstacle slots padded (invalid) to `slots`."""
-    extra = slots - batch.obstacles.shape[1]
-    if extra == 0:
-        return batch
-    motion = batch.motion
-    if motion is not None:
-        motion = dataclasses.replace(motion, velocity=np.pad(np.asarray(motion.velocity), ((0, 0), (0, extra), (0, 0))))
-    return dataclasses.replace(jax.tree.map(np.asarray, batch),
-                               obstacles=np.pad(np.asarray(batch.obstacles), ((0, 0), (0, extra), (0, 0))),
-                               valid=np.pad(np.asarray(batch.valid), ((0, 0), (0, extra))), motion=motion)
-
-
-def world_of(batch: World, i: int) -> World:
-    """World i of a batch, as numpy arrays."""
-    return jax.tree.map(lambda a: np.asarray(a)[i], batch)
 
 
 ORACLE_NOTICE = 100  # obstacles above which `end_warnings` says what the oracle costs
@@ -151,7 +158,6 @@ def end_warnings(plan: Plan, oracle: bool = False) -> list[str]:
     configuration of a family whose t_max is shorter than the straight line from start to target takes at
     v_max (a large `size`): every run would time out; and, with the shortest-path `oracle`, one where a
     world has more than ORACLE_NOTICE obstacles: its cost grows faster than the runs'."""
-    from orbital_jax.worlds.worldfile import ends_in_influence
 
     lines = []
     if oracle:
@@ -177,7 +183,7 @@ def end_warnings(plan: Plan, oracle: bool = False) -> list[str]:
     for g in range(len(plan.groups)):
         batch = plan.world_chunk(np.arange(plan.num_worlds), g)
         for i, world_id in enumerate(plan.world_ids):
-            reasons = ends_in_influence(world_of(batch, i), plan.group_params(g))
+            reasons = ends_in_influence(tree.take_numpy(batch, i), plan.group_params(g))
             if reasons:
                 lines.append(f"world {world_id}: {'; '.join(reasons)}: avoidance may never end there "
                              "(docs/reference.md)")
@@ -187,8 +193,6 @@ def end_warnings(plan: Plan, oracle: bool = False) -> list[str]:
 def fingerprint(plan: Plan, options: Options, processes: int | None = None) -> dict:
     """What makes a run's results what they are (`checkpoint`): a resume must match it. `processes`:
     the process count it runs as (default this run's)."""
-    from orbital_jax.survey.modes import PLUGINS
-    from orbital_jax.worlds.worldfile import params_to_json
 
     # The user's planners by where they came from; absent without one, so that a run of the built-in
     # planners keeps the fingerprint it always had (its checkpoints resume).
@@ -207,7 +211,6 @@ def fingerprint(plan: Plan, options: Options, processes: int | None = None) -> d
 def _oracle(batch: World, robot_radius: float, rows: int) -> dict:
     """Whether each world of `batch` has a collision-free path for a robot of `robot_radius`, and its
     length (orbital_jax.oracle, exact), as `rows` equal rows (one per configuration of its group)."""
-    from orbital_jax.oracle.tangent_graph import shortest_paths
 
     passable, length = shortest_paths(batch, robot_radius)
     return {"passable": np.tile(passable, (rows, 1)), "shortest_path": np.tile(length, (rows, 1))}
@@ -219,15 +222,11 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
     share), each world group on the worlds built for it, chunk by chunk: a chunk finished earlier (by an
     interrupted run, or by a local process) is read back from `checkpoint`, the others are computed and
     saved there as they finish. The results in configuration order, (configs, worlds of the blocks)."""
-    from tqdm.auto import tqdm
 
-    from orbital_jax.survey.engine import run, slicer
-    from orbital_jax.timeline import mark
 
     width = sum(len(block) for block in blocks)
     oracle_compile = None
     if options.oracle:  # compiled (or loaded) beside the first chunk's programs
-        from orbital_jax.oracle.tangent_graph import compile_in_background
 
         oracle_compile = compile_in_background()
     table, resumed, chunks, computed = {}, 0, 0, 0
@@ -291,7 +290,6 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
 def say(progress: bool, text: str) -> None:
     """A phase line on the terminal (stderr, above the progress bar), when the run shows its progress."""
     if progress:
-        from tqdm.auto import tqdm
 
         tqdm.write(f"orbital-survey: {text}", file=sys.stderr)
 
@@ -309,9 +307,6 @@ def run_share(plan: Plan, options: Options, out: str, rank: int, count: int) -> 
     each chunk kept on disk under `out` (the run's checkpoint, which the parent has started), chunks
     finished by an interrupted run skipped; then its share's rows and failed worlds (`SharedOutputs`), its
     compile seconds and (process 0) the fig. 11 gain, for the parent, which writes the outputs."""
-    from orbital_jax.campaign.checkpoint import Checkpoint
-    from orbital_jax.campaign.parallel import world_share
-    from orbital_jax.timeline import mark
 
     checkpoint = Checkpoint(out, fingerprint(plan, options, count), rank)
     checkpoint.join()
@@ -338,12 +333,7 @@ def run_plan(plan: Plan, options: Options, out: str, resume: bool = False, local
     independent JAX programs, not a distributed one: each loads the same compiled programs from the
     persistent cache (jax.distributed's process 1 and up never write it, so they compiled afresh on
     every run) and nothing is gathered over the network."""
-    from jax.experimental import multihost_utils
 
-    from orbital_jax.campaign.checkpoint import Checkpoint
-    from orbital_jax.campaign.parallel import world_share
-    from orbital_jax.survey.engine import empty_results
-    from orbital_jax.timeline import mark
 
     if local is not None:
         count, start = local
@@ -396,11 +386,6 @@ def fig11_gain(plan: Plan, options: Options, sized_for: int | None = None) -> fl
     both modes at the base params or one fails there. Run with the survey's chunk, slots and devices, its
     programs sized as for the `sized_for` worlds this process surveyed (default its share): the default
     survey's compiled program then runs it, a few hundredths of a second instead of a compile."""
-    from orbital_jax import stack_worlds
-    from orbital_jax.campaign.parallel import world_share
-    from orbital_jax.survey.engine import make_configs, run, slicer
-    from orbital_jax.worlds import scenarios
-    from orbital_jax.worlds.families import FAMILY_PARAMS
 
     # the fig. 11 world and the base params do not change along a sweep of the obstacle family alone
     modes = [c.mode for c in plan.configs if all(k in FAMILY_PARAMS for k, _ in c.sweep)]
@@ -415,40 +400,6 @@ def fig11_gain(plan: Plan, options: Options, sized_for: int | None = None) -> fl
     if not r["reached"].all():
         return None
     return float(1 - r["time_to_target"][0, 0] / r["time_to_target"][1, 0])
-
-
-def failure_entries(plan: Plan, results: dict, block: int = 1024, indices: np.ndarray | None = None,
-                    group: int | None = None):
-    """failures.json's worlds: the failed ones as world-file entries (with their ids), as JSON text
-    (`worldfile.batch_to_text`), built `block` at a time as they are written (at 10^6 worlds about
-    400 000 fail: the file is streamed, not held in memory). A sweep over a world parameter builds each
-    point's worlds with its own value: a world is written once, as built for the first group of
-    configurations in which it failed. The results' columns are the worlds `indices` (global; default
-    all); `group`: only the worlds written for it."""
-    from orbital_jax.sim.noise import resolve
-    from orbital_jax.survey.engine import stack_params
-    from orbital_jax.survey.stats import failure_type
-    from orbital_jax.worlds.worldfile import batch_to_text
-
-    indices = np.arange(plan.num_worlds) if indices is None else np.asarray(indices)
-    # Noisy runs replay only with their worlds' noise keys: failures.json then carries them.
-    noisy = resolve(stack_params(plan.configs, np.float64)).drawn
-    bad = results["collided"] | ~results["reached"]
-    first = np.full(len(indices), len(plan.groups))
-    for g in reversed(range(len(plan.groups))):
-        first[bad[plan.groups[g]].any(axis=0)] = g
-    for g in range(len(plan.groups)) if group is None else [group]:
-        positions = np.flatnonzero(first == g)
-        for start in range(0, positions.size, block):
-            part = positions[start:start + block]
-            # built at one shape (padded with the last world): the world generator compiles once, as the
-            # survey's chunks (of `block` worlds) compiled it
-            padded = indices[np.concatenate([part, np.full(block - len(part), part[-1])])]
-            batch = jax.tree.map(np.asarray, plan.world_chunk(padded, g))  # from the device once
-            metas = [{"failures": {cfg.name: failure_type(results["reached"][c, i], results["collided"][c, i],
-                                                          results["switches"][c, i])
-                                   for c, cfg in enumerate(plan.configs) if bad[c, i]}} for i in part]
-            yield from batch_to_text(batch, range(len(part)), metas, plan.world_ids[indices[part]], with_key=noisy)
 
 
 class SharedOutputs:
@@ -467,8 +418,6 @@ class SharedOutputs:
 
     def write(self, plan: Plan, results: dict, indices: np.ndarray, rank: int, block: int) -> None:
         """Process `rank`'s texts, of the results on its worlds `indices` (global)."""
-        from orbital_jax.outputs.report import config_rows, write_atomic
-        from orbital_jax.worlds.worldfile import separated
 
         if not len(indices):  # a share without worlds (fewer worlds than processes): empty texts
             for path in [self._runs(c, rank) for c in range(len(plan.configs))] + \

@@ -5,6 +5,10 @@ never sees the singular input), a length has a derivative defined at the origin.
 import jax
 import jax.numpy as jnp
 
+# The potential field's least obstacle gap [m] (`planners.apf` and its plain reference): inside an
+# obstacle (ρ ≤ 0) the repulsion stops growing, stays finite and keeps pointing outward.
+RHO_FLOOR = 1e-3
+
 
 @jax.custom_jvp
 def safe_hypot(x, y):

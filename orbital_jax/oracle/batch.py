@@ -18,7 +18,9 @@ def compile_in_background() -> threading.Thread:
     world = np.zeros((1, 2)), np.ones((1, 2)), np.zeros((1, 1, 3)), np.zeros((1, 1), bool), np.zeros(1)
 
     def compile_search():
-        from orbital_jax.oracle.search import lengths  # deferred: Numba, imported in this thread
+        from orbital_jax.oracle.search import (
+            lengths,  # deferred: Numba, imported in this thread
+        )
 
         lengths(*world)
 
@@ -31,7 +33,9 @@ def shortest_paths(worlds: World, robot_radius: float | np.ndarray) -> tuple[np.
     """`passable` (B,) bool and `length` (B,) float64 [m] of the shortest path of the robot's centre from
     start to target, among the valid obstacles inflated by `robot_radius` (a scalar, or one per world);
     `length` is inf where not passable. A single (unbatched) world gives 0-d arrays."""
-    from orbital_jax.oracle.search import lengths  # deferred: Numba, imported only where the oracle runs
+    from orbital_jax.oracle.search import (
+        lengths,  # deferred: Numba, imported only where the oracle runs
+    )
 
     start = np.asarray(worlds.start, np.float64)
     single = start.ndim == 1

@@ -22,14 +22,10 @@ import jax
 import jax.numpy as jnp
 
 from orbital_jax.core import trig
-from orbital_jax.core.safe import safe_divide, safe_hypot
+from orbital_jax.core.safe import RHO_FLOOR, safe_divide, safe_hypot
 from orbital_jax.core.types import Params, State, World
 from orbital_jax.method import control
 from orbital_jax.planners.base import Decision, Sense, nearest
-
-# The gap at which the repulsion stops growing [m]: inside an obstacle (ρ ≤ 0) the force stays finite and
-# keeps pointing outward.
-RHO_FLOOR = 1e-3
 
 
 def field(p, world: World, params: Params):
@@ -75,8 +71,8 @@ class PotentialField:
         v, w = control.saturate(speed, w, params.v_max, params.w_max)
         avoid = jnp.any(repels, axis=0)
         zero = jnp.zeros_like(v)
-        return Decision(v=v, w=w, avoid=avoid, obstacle=jnp.where(avoid, nearest(repels, sense.d_ro - world.obstacles[:, 2]), -1), direction=zero, rc=zero,
-                        v2=zero), ()
+        obstacle = jnp.where(avoid, nearest(repels, sense.d_ro - world.obstacles[:, 2]), -1)
+        return Decision(v=v, w=w, avoid=avoid, obstacle=obstacle, direction=zero, rc=zero, v2=zero), ()
 
 
 def resolve(params: Params) -> PotentialField:

@@ -9,8 +9,9 @@ pure functions (cf. Waymax's actors over one environment step):
   period's controller); `world` is the world as perceived this period (under noise, the noisy one);
 - `remap(memory, world, params)`: its memory after the perceived world has changed (noise, moving
   obstacles), for what it derived from the map at `init`; most planners return `memory`.
-A planner that runs on candidate lists (`neighbours`, the orbital planner only) also has
-`reindex(memory, mapping)`, its memory with every obstacle slot it holds mapped by `mapping`.
+A planner that runs on candidate lists (`survey.neighbours`; the paper's orbital planner only) is a
+`ListedPlanner`: it also has `reindex(memory, mapping)`, its memory with every obstacle slot it holds
+mapped by `mapping`, and `exact_on_lists`.
 
 Every array holds one world's axes first (x/y, obstacles) and any batch axes after them: p is (2, ...),
 an obstacle table (N, 3, ...), D_RO (N, ...). Write `act` with `jnp` and `jnp.where` (no Python `if` on
@@ -74,6 +75,18 @@ class Planner(Protocol):
     def act(self, memory: Any, sense: Sense, state: State, world: World, params: Params) -> tuple[Decision, Any]: ...
 
     def remap(self, memory: Any, world: World, params: Params) -> Any: ...
+
+
+@runtime_checkable
+class ListedPlanner(Planner, Protocol):
+    """A planner the survey may run on candidate lists (`survey.neighbours`): `reindex` maps the obstacle
+    slots its memory holds onto a list's view of the world and back, and `exact_on_lists` says whether its
+    decisions read only the obstacles the lists keep (within a circle of influence), so that the lists
+    give the full pass's results bit for bit."""
+
+    exact_on_lists: bool
+
+    def reindex(self, memory: Any, mapping: Callable) -> Any: ...
 
 
 # How a planner family builds its planner for the configurations it runs (concrete or traced params).

@@ -53,6 +53,12 @@ class Orbital:
             return memory
         return dataclasses.replace(memory, geometry=plus.geometry(world, params))
 
+    @property
+    def exact_on_lists(self) -> bool:
+        """The paper's planner reads only the obstacles whose circle of influence holds the robot; the
+        orbital-plus mechanisms read the groups of the whole map (`survey.neighbours`)."""
+        return not self.extended
+
     def reindex(self, memory: Memory, mapping) -> Memory:
         """The memory with its obstacle slot mapped by `mapping` (onto a candidate list's view of the
         world and back, `neighbours`; −1, none, stays −1)."""

@@ -1,1 +1,2 @@
-"""Plain engines the compiled code is checked against: the period in plain Python (float64) and the vectorised NumPy baseline."""
+"""Plain engines the compiled code is checked against: the period in plain Python (float64) and the
+vectorised NumPy baseline."""

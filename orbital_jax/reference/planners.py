@@ -13,9 +13,9 @@ from __future__ import annotations
 
 import math
 
+from orbital_jax.core.safe import RHO_FLOOR
 from orbital_jax.core.types import Params
-from orbital_jax.planners.apf import RHO_FLOOR
-from orbital_jax.reference.engine import Decision, Scene, State, saturate
+from orbital_jax.reference.laws import Decision, Scene, State, saturate
 
 
 def apf_field(p, scene: Scene, params: Params):

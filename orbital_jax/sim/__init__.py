@@ -1,1 +1,2 @@
-"""The simulator: moving obstacles, noise and sensing range, metrics, and the step and rollout that run a planner (lax.scan)."""
+"""The simulator: moving obstacles, noise and sensing range, metrics, and the step and rollout that run a
+planner (lax.scan)."""

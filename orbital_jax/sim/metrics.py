@@ -1,4 +1,5 @@
-"""Running metrics (docs/reference.md lists them with units), reduced inside the scan, and the per-world outcome derived from them."""
+"""Running metrics (docs/reference.md lists them with units), reduced inside the scan, and the per-world
+outcome derived from them."""
 
 from __future__ import annotations
 

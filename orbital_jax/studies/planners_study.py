@@ -6,10 +6,15 @@ from __future__ import annotations
 import csv
 import os
 
+import jax
 import numpy as np
 
-from orbital_jax.outputs.report import SurveyDataError
+from orbital_jax.core.types import Params
+from orbital_jax.outputs.survey_folder import SurveyDataError
 from orbital_jax.studies.cells import ci, pct, spl
+from orbital_jax.survey.engine import planner_of
+from orbital_jax.survey.modes import MODES as ALL_MODES
+from orbital_jax.worlds import families as worlds
 
 MODES = "orbital,reactive,orbital-plus,apf,dwa"
 
@@ -34,11 +39,7 @@ def _rows(folder: str) -> list[dict]:
 def at_rest(folder: str, family: str, mode: str = "apf") -> tuple[int, int]:
     """(time-outs of `mode` in the survey in `folder`, those that end at rest: `ends_at_rest` of each
     replayed on its world)."""
-    import jax
 
-    from orbital_jax import Params
-    from orbital_jax.survey.modes import MODES as ALL_MODES
-    from orbital_jax.worlds import families as worlds
 
     timed_out = [int(r["world"]) for r in _rows(folder) if r["mode"] == mode and r["timed_out"] == "1"]
     if not timed_out:
@@ -52,7 +53,6 @@ def at_rest(folder: str, family: str, mode: str = "apf") -> tuple[int, int]:
 def ends_at_rest(scenes, params, mode: str) -> list[bool]:
     """Whether each world's run of `mode` (replayed with `rollout(record=True)`) ends at rest: |v| < AT_REST
     over its last REST_WINDOW seconds."""
-    from orbital_jax.survey.engine import planner_of
     from orbital_jax.viz import plotting
 
     runs = plotting.simulate([(world, params, planner_of(mode)) for world in scenes])

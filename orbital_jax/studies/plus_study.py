@@ -7,11 +7,16 @@ from __future__ import annotations
 import csv
 import os
 
+import jax
 import numpy as np
 
-from orbital_jax.core.types import PLUS_MECHANISMS
-from orbital_jax.outputs.report import SurveyDataError
+from orbital_jax.core.types import PLUS_MECHANISMS, Params
+from orbital_jax.method import plus_mechanisms as plus
+from orbital_jax.outputs.survey_folder import SurveyDataError
 from orbital_jax.studies.cells import ci, pct, seconds, spl
+from orbital_jax.survey.modes import MODES
+from orbital_jax.worlds import families as worlds
+from orbital_jax.worlds import scenarios
 
 TARGET_MODES = "orbital-plus,reactive-plus,orbital,reactive"
 
@@ -70,12 +75,7 @@ def group_shapes(num_worlds: int = 1000) -> str:
     R_R + margin like a circle of influence, would hold the start or the target. The circle is centred on
     the members' centroid; the ellipse has the centres' principal axes and semi-axes s·(half extents),
     s the least that keeps every member's disc inside by ρ(c) + R_O / min(a, b) ≤ 1 (a sufficient test)."""
-    import jax
 
-    from orbital_jax import Params
-    from orbital_jax.method import plus_mechanisms as plus
-    from orbital_jax.survey.modes import MODES
-    from orbital_jax.worlds import families as worlds
 
     params = Params().replace(**MODES["orbital-plus"])
     batch = jax.tree.map(np.asarray, worlds.generate(0, np.arange(num_worlds), "paper", 25, params))
@@ -132,13 +132,8 @@ def _failures(folder: str, count: int) -> list[int]:
 def figures(folder: str, figures_dir: str) -> list[str]:
     """Fig. 11's world and the worst failing paper-family worlds of the orbital mode (`_failures`),
     each in orbital and orbital-plus side by side."""
-    import jax
 
-    from orbital_jax import Params
-    from orbital_jax.survey.modes import MODES
     from orbital_jax.viz import paper_figures, plotting
-    from orbital_jax.worlds import families as worlds
-    from orbital_jax.worlds import scenarios
 
     base, plus_params = Params(), Params().replace(**MODES["orbital-plus"])
     picked = _failures(folder, 4)

@@ -10,8 +10,11 @@ import os
 
 import numpy as np
 
+from orbital_jax.core.types import Params
+from orbital_jax.outputs import runs_table
 from orbital_jax.studies.cells import ci, pct, spl
 from orbital_jax.survey.stats import wilson
+from orbital_jax.worlds import scenarios
 
 OVERLAPS = "0,0.25,0.5,0.75,1,1.5,2,inf"
 
@@ -164,9 +167,8 @@ def single_obstacle_worlds() -> list[dict]:
 
 def single_obstacle_table(folder: str, worlds: list[dict]) -> str:
     """Orbital against reactive on each single-obstacle world: path length and time."""
-    from orbital_jax.outputs import report
 
-    rows = {(r["world"], r["mode"]): r for r in report.read_csv(os.path.join(folder, "runs.csv"))}
+    rows = {(r["world"], r["mode"]): r for r in runs_table.read_csv(os.path.join(folder, "runs.csv"))}
     lines = ["| obstacle at | offset [m] | path orbital / reactive [m] | time orbital / reactive [s] | gain |",
              "| --- | --- | --- | --- | --- |"]
     for w in worlds:
@@ -183,8 +185,6 @@ def fig3_fit() -> str:
     """The fig. 3 time labels against the two readings of the attraction law on the fig. 3 world: the
     time to target each predicts for a straight approach from the start, and the fitted gain K of
     v = K·d on the labels' last stretch (where only the attraction law acts)."""
-    from orbital_jax import Params
-    from orbital_jax.worlds import scenarios
 
     world = scenarios.fig3(Params())
     d0 = float(np.linalg.norm(np.asarray(world.target) - np.asarray(world.start)))

@@ -7,7 +7,8 @@ import math
 
 import numpy as np
 
-from orbital_jax.outputs.report import SurveyDataError
+from orbital_jax.core.types import PLUS_MECHANISMS
+from orbital_jax.outputs.survey_folder import SurveyDataError
 from orbital_jax.studies.cells import pct
 from orbital_jax.survey.stats import wilson
 
@@ -108,7 +109,6 @@ def table_text(table: dict, key: str) -> str:
 
 def ablation_modes() -> list[str]:
     """orbital, orbital-plus, and orbital-plus with each of its mechanisms off (`orbital-plus-no-…`)."""
-    from orbital_jax.core.types import PLUS_MECHANISMS
 
     return ["orbital", "orbital-plus"] + [f"orbital-plus-no-{m.replace('_', '-')}" for m in PLUS_MECHANISMS]
 

@@ -9,15 +9,28 @@ slower runs also measure the neighbours. Compile time is the first call's time l
 
 from __future__ import annotations
 
+import csv
 import json
 import math
 import os
 import resource
+import shutil
 import subprocess
 import sys
+import tempfile
 import time
 
+import jax
 import numpy as np
+
+from orbital_jax.campaign.parallel import world_share
+from orbital_jax.core import tree
+from orbital_jax.core.types import Params, num_steps_for
+from orbital_jax.reference import engine as reference
+from orbital_jax.reference import numpy_baseline
+from orbital_jax.survey import engine as survey
+from orbital_jax.survey import neighbours
+from orbital_jax.worlds import families as worlds
 
 BENCH_MODULE = "experiments.bench"  # the command whose hidden flags run a benchmark's child processes
 
@@ -36,12 +49,6 @@ def peak_rss_mb() -> float:
 
 
 def setup(modes):
-    import jax
-
-    from orbital_jax import Params, num_steps_for
-    from orbital_jax.survey import engine as survey
-    from orbital_jax.worlds import families as worlds
-
     base = Params()
     return jax, base, num_steps_for(base), survey.make_configs(base, modes), worlds
 
@@ -60,14 +67,11 @@ def timed(run, repeat):
 
 
 def bench_reference(batch, configs, count, repeat=1):
-    from orbital_jax.campaign.runner import world_of
-    from orbital_jax.reference import engine as reference
-
     def run():
         live = 0
         for config in configs:
             for i in range(count):
-                live += reference.rollout(world_of(batch, i), config.params).steps
+                live += reference.rollout(tree.take_numpy(batch, i), config.params).steps
         return live
 
     live, wall, walls, _ = timed(run, repeat)
@@ -76,8 +80,6 @@ def bench_reference(batch, configs, count, repeat=1):
 
 
 def bench_numpy(batch, configs, num_steps, repeat=1):
-    from orbital_jax.reference import numpy_baseline
-
     def run():
         live, computed = 0, 0
         for config in configs:
@@ -92,8 +94,6 @@ def bench_numpy(batch, configs, num_steps, repeat=1):
 
 
 def bench_jax(make, num_worlds, configs, num_steps, devices, slots, min_slots, chunk, repeat=1):
-    from orbital_jax.survey import engine as survey
-
     kw = dict(chunk=chunk, progress=False, slots=slots, min_slots=min_slots, devices=devices)
     started = time.perf_counter()
     survey.run(make, num_worlds, configs, num_steps, **kw)
@@ -116,8 +116,6 @@ def process_child(args) -> None:
     """One of `bench_processes`' processes (pinned to its core by `main`): compile on its share, say
     "ready", wait for the parent's go, then time its runs and print them as JSON."""
     jax, base, num_steps, configs, worlds = setup(args.modes.split(","))
-    from orbital_jax.campaign.parallel import world_share
-    from orbital_jax.survey import engine as survey
 
     mine = world_share(args.worlds, args.processes, args.process_child)
     batch = jax.tree.map(np.asarray, worlds.generate(0, mine, "paper", args.obstacles, base))
@@ -172,7 +170,6 @@ def bench_processes(args, count: int) -> dict:
 def scaling_child(num_worlds: int, modes, slots, min_slots, chunk) -> dict:
     """One size of the scaling table (run in its own process)."""
     jax, base, num_steps, configs, worlds = setup(modes)
-    from orbital_jax.survey import engine as survey
 
     devices = len(jax.local_devices())
     stats = {}
@@ -196,10 +193,6 @@ def bench_command(sizes: list[int], flags: list[str], repeat: int = 1) -> dict:
     (`marginal_cpu_rate`), which a neighbour on a shared machine disturbs less than the wall. The
     programs are loaded from a private persistent cache, warmed by an untimed run of each size, as a
     user's second run loads them."""
-    import csv
-    import resource
-    import shutil
-    import tempfile
 
     cache = tempfile.mkdtemp(prefix="orbital-bench-cache-")
     env = {k: v for k, v in os.environ.items() if k != "JAX_COMPILATION_CACHE_DIR"}
@@ -255,8 +248,6 @@ def mode_table(make, num_worlds, modes, num_steps, devices, slots, min_slots, ch
                base=None) -> list[dict]:
     """The JAX survey timed for each mode alone (`bench_jax` rows, with the mode), on the params `base`
     (default the defaults; `--mode-param`)."""
-    from orbital_jax import Params
-    from orbital_jax.survey import engine as survey
 
     rows = []
     for mode in modes:
@@ -327,12 +318,7 @@ def obstacle_child(obstacles: int, lists: str, num_worlds: int, slots: int, min_
     default params: the first 200 s of each run) on `num_worlds` paper worlds of `obstacles` obstacles
     at the paper's density (the square's side 16 √(obstacles / 25) m), with candidate lists ("auto") or
     without ("off"); the second of two runs is timed."""
-    import jax
 
-    from orbital_jax import Params
-    from orbital_jax.survey import engine as survey
-    from orbital_jax.survey import neighbours
-    from orbital_jax.worlds import families as worlds
 
     side = 16.0 * math.sqrt(obstacles / 25.0)
     family = worlds.make_family("paper", obstacles=obstacles, size=side)

@@ -22,6 +22,7 @@ import numpy as np
 from jax.sharding import PartitionSpec as P
 from tqdm.auto import tqdm
 
+from orbital_jax.core import tree
 from orbital_jax.core.traces import traced
 from orbital_jax.core.types import OUTCOME_NAMES, Params, World
 from orbital_jax.sim.metrics import outcome
@@ -52,24 +53,20 @@ def planner_groups(configs: Sequence[Config]) -> dict:
     return groups
 
 
-def _gather(tree, index):
-    return jax.tree.map(lambda a: a[index], tree)
-
-
-def _cast(tree, dtype):
+def _cast(batch, dtype):
     """Floating-point leaves as `dtype` (numpy), the others as they are."""
     return jax.tree.map(lambda a: np.asarray(a).astype(dtype) if np.asarray(a).dtype.kind == "f" else np.asarray(a),
-                        tree)
+                        batch)
 
 
-def _slot_gather(tree, index):
+def _slot_gather(batch, index):
     """The slots `index` of every leaf of a batch whose slot axis is last."""
-    return jax.tree.map(lambda a: jnp.take(a, index, axis=-1), tree)
+    return jax.tree.map(lambda a: jnp.take(a, index, axis=-1), batch)
 
 
-def _slots_last(tree):
+def _slots_last(batch):
     """A batch with its leading batch axis moved last: the layout `simulate` takes a batch in."""
-    return jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), tree)
+    return jax.tree.map(lambda a: jnp.moveaxis(a, 0, -1), batch)
 
 
 # Periods between two refills. A refill costs about two and a half periods per slot; a paper-survey job
@@ -137,10 +134,10 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
 
     def inputs(job):  # world-major job order: the configs of one world are neighbours
         job = jnp.maximum(job, 0)
-        return _slot_gather(columns, job // num_configs), _gather(params, job % num_configs)
+        return _slot_gather(columns, job // num_configs), tree.take(params, job % num_configs)
 
     def rows_of(job):  # each slot's world, slot axis first: a list's rebuild reads its N obstacles so
-        return _gather(worlds, jnp.maximum(job, 0) // num_configs)
+        return tree.take(worlds, jnp.maximum(job, 0) // num_configs)
 
     def run_periods(count, states, seen, world, p, failed, skins):
         """`count` periods of every slot on `seen` (a job stops at num_steps inside them); with lists,
@@ -248,14 +245,6 @@ def _header(worlds: World) -> World:
                                valid=jnp.zeros((count, 1), bool), motion=moving)
 
 
-def _pad(batch: World, size: int) -> World:
-    """Pad a World batch to `size` worlds by repeating its last world."""
-    missing = size - batch.start.shape[0]
-    if missing == 0:
-        return batch
-    return jax.tree.map(lambda a: np.concatenate([a, np.repeat(a[-1:], missing, axis=0)]), batch)
-
-
 @functools.lru_cache(maxsize=None)
 def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, planner, noise, lists=None):
     """`evaluate_chunk` on `devices` devices at once: the chunk's worlds are split into one queue per
@@ -264,7 +253,7 @@ def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, pla
                          devices=jax.local_devices()[:devices])
 
     def per_device(worlds, params, num_valid):
-        out, periods, failed = evaluate_chunk(_gather(worlds, 0), params, num_valid[0], num_steps, slots, min_slots,
+        out, periods, failed = evaluate_chunk(tree.take(worlds, 0), params, num_valid[0], num_steps, slots, min_slots,
                                               planner, noise, lists)
         return jax.tree.map(lambda a: a[None], out), periods[None], failed[None]
 
@@ -277,7 +266,7 @@ def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, pla
 def _split(batch: World, count: int, part: int, devices: int):
     """A chunk's `count` real worlds (`batch`), padded to `part` per device and split along a leading
     device axis, and how many of each device's are real."""
-    padded = _pad(batch, part * devices)
+    padded = tree.pad_repeating_last(batch, part * devices)
     split = jax.tree.map(lambda a: a.reshape((devices, part) + a.shape[1:]), padded)
     return split, np.clip(count - part * np.arange(devices), 0, part).astype(np.int32)
 
@@ -446,4 +435,4 @@ def empty_results(sample: World, configs: Sequence[Config], dtype) -> dict[str, 
 
 def slicer(worlds: World) -> Callable[[np.ndarray], World]:
     """A `world_chunk` function over an in-memory World batch."""
-    return lambda indices: jax.tree.map(lambda a: np.asarray(a)[indices], worlds)
+    return functools.partial(tree.take_numpy, worlds)

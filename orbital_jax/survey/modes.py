@@ -13,6 +13,7 @@ from typing import Mapping, Sequence
 
 import numpy as np
 
+from orbital_jax import planners
 from orbital_jax.core.types import (
     FLAG_NAMES,
     PARAM_NAMES,
@@ -77,7 +78,6 @@ def add_planner(name: str, spec: str) -> None:
     """Make `name` a mode (and a planner family) run by the planner `spec` names (`planners.load`:
     `module:attribute` or `path/to/file.py:attribute`); ValueError (one line) if the name is taken or the
     planner cannot be loaded. The same name and spec again is a no-op."""
-    from orbital_jax import planners
 
     if PLUGINS.get(name) == spec:
         return
@@ -101,7 +101,6 @@ def parse_planner(text: str) -> tuple[str, str]:
 def installed_planner(mode: str) -> bool:
     """Make `mode` a mode from the planners installed packages publish (`planners.entry_points`), if one
     of them has that name; whether it is a mode now."""
-    from orbital_jax import planners
 
     if mode in MODES:
         return True

@@ -56,17 +56,18 @@ import jax.numpy as jnp
 
 from orbital_jax.core.types import Params, World
 from orbital_jax.method import perception
+from orbital_jax.planners.base import ListedPlanner
 from orbital_jax.sim import motion
 from orbital_jax.sim.noise import Noise
+from orbital_jax.worlds.families import generate
 
 SLACK = 1e-4  # [m] added to the listing radii (with 64 ulps of the coordinates): a rounding never matters
 
 
 def supported(planner, noise: Noise) -> bool:
     """Whether candidate lists give the full pass's results for `planner` with `noise` (the docstring)."""
-    from orbital_jax.planners.orbital import Orbital
 
-    return planner == Orbital() and noise == Noise()
+    return isinstance(planner, ListedPlanner) and planner.exact_on_lists and noise == Noise()
 
 
 def fastest(world: World):
@@ -224,7 +225,6 @@ def auto_capacities(family, params: Sequence[Params], single: int) -> dict | Non
     PROBE_WORLDS worlds of the family (seed 0) with that tier's skin (its interval and one period more:
     the last pose), the largest over the configurations' `params`. A run that lists more than its
     capacity somewhere is not wrong, only slower: `survey` recomputes it. None below MIN_SLOTS slots."""
-    from orbital_jax.worlds.families import generate
 
     if family.slots < MIN_SLOTS:
         return None

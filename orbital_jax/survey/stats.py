@@ -119,8 +119,8 @@ def spl(success: np.ndarray, path_length: np.ndarray, shortest: np.ndarray, pass
     mean of S_i · ℓ_i / max(p_i, ℓ_i), with ℓ_i the shortest collision-free path and p_i the robot's."""
     if not passable.any():
         return None
-    s, p, l = success[passable], path_length[passable], shortest[passable]
-    return float(np.mean(np.where(s, l / np.maximum(np.maximum(p, l), 1e-12), 0.0)))
+    s, p, best = success[passable], path_length[passable], shortest[passable]
+    return float(np.mean(np.where(s, best / np.maximum(np.maximum(p, best), 1e-12), 0.0)))
 
 
 def wilson(rate: float, n: int, z: float = 1.96) -> tuple[float, float]:

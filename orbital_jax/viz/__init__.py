@@ -1,1 +1,2 @@
-"""Pictures: trajectories, the paper's figures, survey plots, animations (matplotlib, imported only where a picture is drawn)."""
+"""Pictures: trajectories, the paper's figures, survey plots, animations (matplotlib, imported only where a
+picture is drawn)."""

@@ -2,8 +2,9 @@
 
 Each frame shows, per panel, the world (obstacles, where they stand then when they move, circles of
 influence, target), the trajectory so far, the robot's disc (R_R) and heading, and while it avoids: the
-obstacle it acts on and its limit cycle (radius R_c); the title carries the time. Written by matplotlib's Pillow writer (Pillow is a matplotlib
-dependency) into a temporary file renamed into place, so a failed run leaves no half-written GIF.
+obstacle it acts on and its limit cycle (radius R_c); the title carries the time. Written by matplotlib's
+Pillow writer (Pillow is a matplotlib dependency) into a temporary file renamed into place, so a failed
+run leaves no half-written GIF.
 """
 
 from __future__ import annotations
@@ -18,12 +19,15 @@ from matplotlib.animation import FuncAnimation, PillowWriter
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle
 
+from orbital_jax.survey.modes import MODES, planner_of
 from orbital_jax.viz.plotting import (
     AVOIDANCE_COLOUR,
     Run,
+    describe,
     finish_axes,
     influence_radii,
     plot_world,
+    simulate,
     world_limits,
 )
 
@@ -132,8 +136,6 @@ def animate(runs: Sequence[Run], titles: Sequence[str], path: str, fps: float = 
 def animate_modes(world, base, modes: Sequence[str], path: str, max_frames: int = MAX_FRAMES) -> str:
     """The run of `world` under each of `modes` (survey modes over the params `base`), side by side,
     into the GIF `path`."""
-    from orbital_jax.survey.modes import MODES, planner_of
-    from orbital_jax.viz.plotting import describe, simulate
 
     runs = simulate([(world, base.replace(**MODES[m]), planner_of(m)) for m in modes])
     titles = [f"{m}: {describe(r)}" for m, r in zip(modes, runs)]

@@ -1,7 +1,7 @@
-"""The paper's figures (figs. 3, 5–11; `save_all` writes them all): trajectory pairs, the limit cycles, the obstacle-frame areas, the
-controller's path and the Lyapunov functions, each a `matplotlib.figure.Figure` built without pyplot
-from the blocks of `plotting` (the `plot_*` functions draw onto a given Axes, the `save_*` ones write a
-whole figure)."""
+"""The paper's figures (figs. 3, 5–11; `save_all` writes them all): trajectory pairs, the limit cycles, the
+obstacle-frame areas, the controller's path and the Lyapunov functions, each a `matplotlib.figure.Figure`
+built without pyplot from the blocks of `plotting` (the `plot_*` functions draw onto a given Axes, the
+`save_*` ones write a whole figure)."""
 
 from __future__ import annotations
 

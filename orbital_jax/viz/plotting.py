@@ -25,6 +25,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle
 
+from orbital_jax.core import tree
 from orbital_jax.core.traces import traced
 from orbital_jax.core.types import (
     Outcome,
@@ -84,10 +85,6 @@ def _batched_rollout(worlds: World, params: Params, num_steps: int, planner, noi
     return jax.vmap(lambda w, p: rollout(w, p, num_steps, record=True, planner=planner, noise=noise))(worlds, params)
 
 
-def _stack_params(params: Sequence[Params]) -> Params:
-    return jax.tree.map(lambda *xs: np.stack([np.asarray(x) for x in xs]), *params)
-
-
 def simulate(runs: Sequence[tuple], num_steps: int | None = None) -> list[Run]:
     """Roll out every (world, params) or (world, params, planner family) run with `rollout(record=True)`,
     `BATCH` at a time through a jitted `vmap`, one program per planner (`survey.planner_groups`: the
@@ -110,11 +107,10 @@ def simulate(runs: Sequence[tuple], num_steps: int | None = None) -> list[Run]:
             part = order[first:first + BATCH]
             padded = part + [part[-1]] * (BATCH - len(part))
             worlds = stack_worlds([runs[i][0] for i in padded], num_slots=slots)
-            params = _stack_params([runs[i][1] for i in padded])
+            params = tree.stack([runs[i][1] for i in padded])
             out, traj = jax.device_get(_batched_rollout(worlds, params, num_steps, planner, noise))
             for row, i in enumerate(part):
-                pick = lambda tree, row=row: jax.tree.map(lambda a: np.asarray(a)[row], tree)  # noqa: E731
-                results[i] = Run(runs[i][0], runs[i][1], pick(out), pick(traj))
+                results[i] = Run(runs[i][0], runs[i][1], tree.take_numpy(out, row), tree.take_numpy(traj, row))
     return results
 
 

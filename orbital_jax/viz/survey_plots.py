@@ -1,4 +1,4 @@
-"""The plots of a survey folder (summary.json, runs.csv, failures.json; read by `report.load_survey`):
+"""The plots of a survey folder (summary.json, runs.csv, failures.json; read by `survey_folder.load_survey`):
 the time-to-target distribution, the paired gains, the outcome rates, and the failure page (the failing
 worlds re-run with their trajectories)."""
 
@@ -12,15 +12,16 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 from orbital_jax.core.types import Params
-from orbital_jax.outputs.report import (
+from orbital_jax.outputs.runs_table import (
     LIST_COLUMNS,
     NUMBER_COLUMNS,
     ORACLE_COLUMNS,
     OUTCOME_COLUMNS,
     SURVEY_FILES,
-    load_survey,
 )
-from orbital_jax.survey.stats import world_gains
+from orbital_jax.outputs.survey_folder import load_survey
+from orbital_jax.survey.modes import MODES, planner_of
+from orbital_jax.survey.stats import failure_type, world_gains
 from orbital_jax.viz.plotting import (
     MODE_COLOURS,
     Run,
@@ -157,7 +158,6 @@ def plot_outcome_rates(ax, summary: dict) -> None:
 
 def _config_params(name: str, base: Params) -> Params | None:
     """Params of a summary config name ('mode' or 'mode key=value ...') on top of the file's params."""
-    from orbital_jax.survey.modes import MODES
 
     mode, *points = name.split()
     if mode not in MODES:
@@ -197,7 +197,6 @@ def failing_runs(failures: tuple, limit: int = 6) -> list[tuple[dict, str, str, 
         for k in order:
             if queues[k] and len(picked) < limit:
                 picked.append(queues[k].pop(0))
-    from orbital_jax.survey.modes import planner_of
 
     # each replayed by its configuration's planner (the mode, the name's first word)
     runs = simulate([(world, p, planner_of(config.split()[0])) for _, config, _, world, p in picked])
@@ -209,7 +208,6 @@ def failures_figure(failures: tuple | None, limit: int = 6) -> Figure:
     trajectories (coloured by controller), or a short page saying there is none. At least 6.5 inches wide,
     the title on two lines and the legend in at most `columns + 1` columns, so that with one panel the
     title and legend still fit."""
-    from orbital_jax.survey.stats import failure_type
 
     runs = failing_runs(failures, limit) if failures else []
     title = (f"Failing worlds of the survey (up to {limit})\n"

@@ -21,6 +21,7 @@ from typing import Any, Iterable, Iterator, Sequence
 import jax
 import numpy as np
 
+from orbital_jax.core.float_text import tables_json
 from orbital_jax.core.types import (
     FLAG_NAMES,
     PARAM_NAMES,
@@ -29,6 +30,7 @@ from orbital_jax.core.types import (
     make_world,
     stack_worlds,
 )
+from orbital_jax.sim.noise import world_key
 
 WORLD_FIELDS = {"id", "start", "heading", "target", "target_radius", "obstacles", "bounds", "noise_key", "meta"}
 POSITIVE_PARAMS = {"dt", "t_max", "speed", "v_max", "w_max", "k", "k_p", "l1", "target_radius", "apf_rho0",
@@ -82,7 +84,8 @@ def parse_param_value(name: str, value: Any, where: str = "params") -> float | b
 
 
 def check_params(params: Params, where: str = "params") -> Params:
-    """Consistency checks that involve several fields (l1 ≤ R_T, so that the axle centre ends in the target; dt ≤ t_max; w_max·t_max ≤ 1e5)."""
+    """Consistency checks that involve several fields (l1 ≤ R_T, so that the axle centre ends in the target;
+    dt ≤ t_max; w_max·t_max ≤ 1e5)."""
     if float(params.l1) > float(params.target_radius):
         raise WorldFileError(f"{where}: l1 = {params.l1} must be <= target_radius = {params.target_radius}")
     if float(params.dt) > float(params.t_max):
@@ -194,7 +197,6 @@ def parse(text: str, source: str = "world file") -> tuple[dict, list]:
 def build(raw_worlds: list, params: Params, seed: int = 0) -> list[World]:
     """The worlds of a parsed file, validated against `params` (its robot radius and default target
     radius); a world without a `noise_key` gets `noise.world_key(seed, id)`."""
-    from orbital_jax.sim.noise import world_key
 
     ids = world_ids(raw_worlds)
     keys = world_key(seed, ids)
@@ -265,9 +267,6 @@ def _tables_json(tables: np.ndarray, counts: np.ndarray) -> list[str]:
     _tables_written[0] += int(np.sum(counts)) * tables.shape[2]
     if _tables_written[0] <= COMPILED_TABLES_AFTER:
         return [json.dumps(tables[w, :counts[w]].tolist()) for w in range(len(counts))]
-    from orbital_jax.core.float_text import (
-        tables_json,  # imports Numba: only for a large output
-    )
 
     return tables_json(tables, counts)
 

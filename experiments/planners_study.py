@@ -19,8 +19,12 @@ import argparse
 import os
 import sys
 
-from experiments._cli import Parser, UsageError, run_study, study_survey
+from experiments._cli import Parser, UsageError
+from experiments._study import run_study, study_survey
+from orbital_jax.outputs.runs_table import write_atomic
 from orbital_jax.studies import planners_study as planners
+from orbital_jax.survey.modes import MODES as ALL_MODES
+from orbital_jax.worlds.families import FAMILIES as ALL_FAMILIES
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -41,9 +45,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _check(args) -> None:
-    from orbital_jax.survey.modes import MODES as ALL_MODES
-    from orbital_jax.worlds.families import FAMILIES as ALL_FAMILIES
-
     if args.worlds < 1 or args.pythonrobotics_worlds < 0:
         raise UsageError("--worlds must be at least 1 and --pythonrobotics-worlds at least 0")
     bad = [f for f in args.families.split(",") if f not in ALL_FAMILIES]
@@ -60,8 +61,6 @@ def main(argv=None) -> int:
 
 
 def _studies(args) -> str:
-    from orbital_jax.outputs.report import write_atomic
-
     modes = args.modes.split(",")
     families = args.families.split(",")
     summaries = {f: [study_survey(args, f, ["--family", f, "--modes", args.modes])] for f in families}

@@ -15,14 +15,12 @@ import argparse
 import os
 import sys
 
-from experiments._cli import (
-    Parser,
-    UsageError,
-    add_study_flags,
-    run_study,
-    study_survey,
-)
+from experiments._cli import Parser, UsageError
+from experiments._study import add_study_flags, run_study, study_survey
+from orbital_jax.outputs.runs_table import write_atomic
 from orbital_jax.studies import robustness
+from orbital_jax.survey.modes import MODES as ALL_MODES
+from orbital_jax.worlds.families import FAMILIES
 
 MODES = "orbital,reactive,orbital-plus,reactive-plus,apf,dwa"
 
@@ -58,9 +56,6 @@ def ablation(args) -> str:
 
 
 def _check(args) -> None:
-    from orbital_jax.survey.modes import MODES as ALL_MODES
-    from orbital_jax.worlds.families import FAMILIES
-
     if args.worlds < 1:
         raise UsageError(f"--worlds must be at least 1, got {args.worlds}")
     if args.family not in FAMILIES:
@@ -79,8 +74,6 @@ def main(argv=None) -> int:
 
 
 def _studies(args) -> str:
-    from orbital_jax.outputs.report import write_atomic
-
     modes = args.modes.split(",")
     sections = []
     for key in args.parameters.split(","):

@@ -12,13 +12,9 @@ import argparse
 import os
 import sys
 
-from experiments._cli import (
-    Parser,
-    UsageError,
-    add_study_flags,
-    run_study,
-    study_survey,
-)
+from experiments._cli import Parser, UsageError
+from experiments._study import add_study_flags, run_study, study_survey
+from orbital_jax.outputs.runs_table import write_atomic
 from orbital_jax.studies import plus_study as plus
 
 
@@ -41,8 +37,6 @@ def main(argv=None) -> int:
 
 
 def _studies(args) -> str:
-    from orbital_jax.outputs.report import write_atomic
-
     targets = {f: study_survey(args, f"targets-{f}", ["--modes", plus.TARGET_MODES, *flags])
                for f, flags in plus.FAMILIES.items()}
     modes = ",".join(a + "-plus" + x for x in plus.ABLATIONS for a in ("orbital", "reactive"))
