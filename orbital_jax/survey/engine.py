@@ -14,7 +14,7 @@ import dataclasses
 import functools
 import time
 from functools import partial
-from typing import Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, NamedTuple, Sequence
 
 import jax
 import jax.numpy as jnp
@@ -26,6 +26,7 @@ from orbital_jax.core import tree
 from orbital_jax.core.traces import traced
 from orbital_jax.core.types import OUTCOME_NAMES, Params, World
 from orbital_jax.sim.metrics import outcome
+from orbital_jax.sim.noise import Noise
 from orbital_jax.sim.simulate import finished, init_state, noise_for, planner_for, step
 from orbital_jax.survey import neighbours
 
@@ -98,6 +99,112 @@ def default_min_slots(jobs: int, slots: int) -> int:
     return max(slots // 2, 1) if jobs >= HALVING_FROM_JOBS else slots
 
 
+class _Queue(NamedTuple):
+    """One chunk's queue of jobs (every config × every world, world-major: the configs of one world are
+    neighbours) and what its slots read: `evaluate_chunk`'s loop, one method per part of it."""
+
+    columns: World  # the chunk's worlds, slots last (without obstacles when lists hold them: `_header`)
+    worlds: World  # the chunk's worlds, slot axis first (the lists' rebuilds read their obstacles)
+    params: Params  # (configs,)
+    num_configs: int
+    jobs: int
+    live_jobs: Any  # the jobs of real worlds (traced)
+    every: int  # periods between two refills
+    num_steps: int
+    planner: Any
+    noise: Noise
+    lists: neighbours.Tiers | None
+
+    def inputs(self, job):
+        """Each slot's world (slots last) and params, for its job (−1: none, served job 0's)."""
+        job = jnp.maximum(job, 0)
+        return _slot_gather(self.columns, job // self.num_configs), tree.take(self.params, job % self.num_configs)
+
+    def rows_of(self, job):
+        """Each slot's world, slot axis first: a list's rebuild reads its N obstacles so."""
+        return tree.take(self.worlds, jnp.maximum(job, 0) // self.num_configs)
+
+    def run_periods(self, count, states, seen, world, p, failed, skins):
+        """`count` periods of every slot on `seen` (a job stops at num_steps inside them); with lists,
+        each tier's skin (its build's position, time and reach; `world` the slots' own, for the obstacles'
+        speed) is checked at every pose a period moves to (the next one perceives from it, or the outcome
+        judges it)."""
+        def period(_, carry):
+            s, failed = carry
+            stepped = step(s, seen, p, self.planner, self.noise)
+            new = jax.tree.map(lambda a, b: jnp.where(s.t < self.num_steps, a, b), stepped, s)
+            if skins:
+                moved = ~finished(s, p) & (s.t < self.num_steps)
+                for origin, t0, reach in skins:
+                    failed = failed | (moved & neighbours.stale(new.pose[:2], new.t, origin, t0, world, p, reach))
+            return new, failed
+
+        return jax.lax.fori_loop(0, count, period, (states, failed))
+
+    def tier(self, i, states, world, rows, p, failed, skins):
+        """lists.periods[i] periods of every slot on tier i's lists, rebuilt first from `rows` (tier
+        i − 1's views, slot axis first; the chunk's worlds for tier 0), whose indices the planner's memory
+        holds. Returns the states, the failures and the view the last pose is judged on: the last tier's,
+        which holds the nearest obstacles of every pose within its skin."""
+        lists, planner = self.lists, self.planner
+        reach = neighbours.skin(p, world, lists.periods[i] + 1)
+        skins = skins + ((states.pose[:2], states.t, reach),)
+        last = i + 1 == len(lists.periods)
+        # `previous`: the orbital planner's avoided obstacle (the only planner `supported`)
+        seen, ids, total = neighbours.rebuild(states, rows, p, states.memory.obstacle, lists.capacities[i], reach,
+                                              slots_last=last)
+        failed = failed | (total > lists.capacities[i])
+        states = dataclasses.replace(states, memory=planner.reindex(states.memory,
+                                                                    lambda k: neighbours.to_view(k, ids)))
+        if last:
+            (states, failed), judged = self.run_periods(lists.periods[i], states, seen, world, p, failed, skins), seen
+        else:
+            def inner(_, carry):
+                states, failed, _ = carry
+                return self.tier(i + 1, states, world, seen, p, failed, skins)
+
+            blank = jax.eval_shape(lambda: self.tier(i + 1, states, world, seen, p, failed, skins))[2]
+            states, failed, judged = jax.lax.fori_loop(
+                0, lists.periods[i] // lists.periods[i + 1], inner,
+                (states, failed, jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), blank)))
+        states = dataclasses.replace(states, memory=planner.reindex(states.memory,
+                                                                    lambda k: neighbours.from_view(k, ids)))
+        return states, failed, judged
+
+    def block(self, states, world, p, failed, job):
+        """A refill interval of every slot: on the world itself, or on the slots' candidate lists, rebuilt
+        from the chunk's worlds (`failed` gathers their failures). Returns the states, the failures and the
+        world the final poses are judged on."""
+        if self.lists is None:
+            states, failed = self.run_periods(self.every, states, world, world, p, failed, ())
+            return states, failed, world
+        return self.tier(0, states, world, self.rows_of(job), p, failed, ())
+
+    def body(self, carry):
+        """One refill interval, then every finished slot hands its outcome in and takes the next job (the
+        slots' worlds and params are carried: gathered once per refill)."""
+        (states, job, world, p, failed), next_job, (results, list_failed), count = carry
+        states, failed, judged = self.block(states, world, p, failed, job)
+        handing_in = (job >= 0) & (finished(states, p) | (states.t >= self.num_steps))
+        slot_of = jnp.where(handing_in, job, self.jobs)  # out of range: dropped
+        results = jax.tree.map(lambda r, o: r.at[slot_of].set(o, mode="drop"), results,
+                               outcome(states, judged, p))
+        list_failed = list_failed.at[slot_of].set(failed, mode="drop")
+        new_job = next_job + jnp.cumsum(handing_in, dtype=jnp.int32) - 1
+        refill = handing_in & (new_job < self.live_jobs)
+        job = jnp.where(handing_in, jnp.where(refill, new_job, -1), job)
+        world, p = self.inputs(job)
+        states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), init_state(world, p, self.planner), states)
+        failed = failed & ~refill
+        next_job = next_job + jnp.sum(handing_in, dtype=jnp.int32)
+        return (states, job, world, p, failed), next_job, (results, list_failed), count + self.every
+
+    def running(self, carry, narrower: int):
+        """Whether some job is live and they do not all fit `narrower` slots."""
+        job, next_job = carry[0][1], carry[1]
+        return jnp.any(job >= 0) & ((next_job < self.live_jobs) | (jnp.sum(job >= 0) > narrower))
+
+
 @partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots", "planner", "noise", "lists"))
 def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slots: int,
                    min_slots: int | None = None, planner=None, noise=None, lists: neighbours.Tiers | None = None):
@@ -124,106 +231,24 @@ def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slo
     num_configs, num_worlds = params.dt.shape[0], worlds.start.shape[0]
     jobs = num_configs * num_worlds
     live_jobs = num_configs * num_valid
-    every = REFILL_EVERY if lists is None else lists.periods[0]
-
     # A slot's world is a column of the chunk's worlds laid out slots-last. With candidate lists a slot
     # carries its world without the obstacles (`_header`): the rebuilds read them from the chunk
     # (`rows_of`), and the step and the outcome read the list's view (`block`'s `seen`), never this header,
     # which would run obstacle-free.
-    columns = _slots_last(worlds if lists is None else _header(worlds))
-
-    def inputs(job):  # world-major job order: the configs of one world are neighbours
-        job = jnp.maximum(job, 0)
-        return _slot_gather(columns, job // num_configs), tree.take(params, job % num_configs)
-
-    def rows_of(job):  # each slot's world, slot axis first: a list's rebuild reads its N obstacles so
-        return tree.take(worlds, jnp.maximum(job, 0) // num_configs)
-
-    def run_periods(count, states, seen, world, p, failed, skins):
-        """`count` periods of every slot on `seen` (a job stops at num_steps inside them); with lists,
-        each tier's skin (its build's position, time and reach; `world` the slots' own, for the obstacles'
-        speed) is checked at every pose a period moves to (the next one perceives from it, or the outcome
-        judges it)."""
-        def period(_, carry):
-            s, failed = carry
-            stepped = step(s, seen, p, planner, noise)
-            new = jax.tree.map(lambda a, b: jnp.where(s.t < num_steps, a, b), stepped, s)
-            if skins:
-                moved = ~finished(s, p) & (s.t < num_steps)
-                for origin, t0, reach in skins:
-                    failed = failed | (moved & neighbours.stale(new.pose[:2], new.t, origin, t0, world, p, reach))
-            return new, failed
-
-        return jax.lax.fori_loop(0, count, period, (states, failed))
-
-    def tier(i, states, world, rows, p, failed, skins):
-        """lists.periods[i] periods of every slot on tier i's lists, rebuilt first from `rows` (tier
-        i − 1's views, slot axis first; the chunk's worlds for tier 0), whose indices the planner's memory
-        holds. Returns the states, the failures and the view the last pose is judged on: the last tier's,
-        which holds the nearest obstacles of every pose within its skin."""
-        reach = neighbours.skin(p, world, lists.periods[i] + 1)
-        skins = skins + ((states.pose[:2], states.t, reach),)
-        last = i + 1 == len(lists.periods)
-        # `previous`: the orbital planner's avoided obstacle (the only planner `supported`)
-        seen, ids, total = neighbours.rebuild(states, rows, p, states.memory.obstacle, lists.capacities[i], reach,
-                                              slots_last=last)
-        failed = failed | (total > lists.capacities[i])
-        states = dataclasses.replace(states, memory=planner.reindex(states.memory, lambda k: neighbours.to_view(k, ids)))
-        if last:
-            (states, failed), judged = run_periods(lists.periods[i], states, seen, world, p, failed, skins), seen
-        else:
-            def inner(_, carry):
-                states, failed, _ = carry
-                return tier(i + 1, states, world, seen, p, failed, skins)
-
-            blank = jax.eval_shape(lambda: tier(i + 1, states, world, seen, p, failed, skins))[2]
-            states, failed, judged = jax.lax.fori_loop(
-                0, lists.periods[i] // lists.periods[i + 1], inner,
-                (states, failed, jax.tree.map(lambda a: jnp.zeros(a.shape, a.dtype), blank)))
-        states = dataclasses.replace(states, memory=planner.reindex(states.memory,
-                                                                    lambda k: neighbours.from_view(k, ids)))
-        return states, failed, judged
-
-    def block(states, world, p, failed, job):
-        """A refill interval of every slot: on the world itself, or on the slots' candidate lists, rebuilt
-        from the chunk's worlds (`failed` gathers their failures). Returns the states, the failures and the
-        world the final poses are judged on."""
-        if lists is None:
-            states, failed = run_periods(every, states, world, world, p, failed, ())
-            return states, failed, world
-        return tier(0, states, world, rows_of(job), p, failed, ())
-
-    def body(carry):  # the slots' worlds and params are carried: gathered once per refill
-        (states, job, world, p, failed), next_job, (results, list_failed), count = carry
-        states, failed, judged = block(states, world, p, failed, job)
-        handing_in = (job >= 0) & (finished(states, p) | (states.t >= num_steps))
-        slot_of = jnp.where(handing_in, job, jobs)  # out of range: dropped
-        results = jax.tree.map(lambda r, o: r.at[slot_of].set(o, mode="drop"), results,
-                               outcome(states, judged, p))
-        list_failed = list_failed.at[slot_of].set(failed, mode="drop")
-        new_job = next_job + jnp.cumsum(handing_in, dtype=jnp.int32) - 1
-        refill = handing_in & (new_job < live_jobs)
-        job = jnp.where(handing_in, jnp.where(refill, new_job, -1), job)
-        world, p = inputs(job)
-        states = jax.tree.map(lambda a, b: jnp.where(refill, a, b), init_state(world, p, planner), states)
-        failed = failed & ~refill
-        next_job = next_job + jnp.sum(handing_in, dtype=jnp.int32)
-        return (states, job, world, p, failed), next_job, (results, list_failed), count + every
+    queue = _Queue(_slots_last(worlds if lists is None else _header(worlds)), worlds, params, num_configs, jobs,
+                   live_jobs, REFILL_EVERY if lists is None else lists.periods[0], num_steps, planner, noise, lists)
 
     widths = slot_widths(slots, min_slots)
     job = jnp.where(jnp.arange(slots) < live_jobs, jnp.arange(slots), -1)
-    world, p = inputs(job)
+    world, p = queue.inputs(job)
     states = init_state(world, p, planner)
     blank = jax.tree.map(lambda x: jnp.zeros((jobs,), x.dtype), outcome(states, world, p)), jnp.zeros(jobs, bool)
     carry = ((states, job, world, p, jnp.zeros(slots, bool)), jnp.minimum(slots, live_jobs).astype(jnp.int32), blank,
              jnp.int32(0))
     periods = []
     for narrower in widths[1:] + (0,):
-        def running(carry, narrower=narrower):  # some job is live, and they do not all fit `narrower` slots
-            job, next_job = carry[0][1], carry[1]
-            return jnp.any(job >= 0) & ((next_job < live_jobs) | (jnp.sum(job >= 0) > narrower))
-
-        in_slots, next_job, results, count = jax.lax.while_loop(running, body, carry)
+        in_slots, next_job, results, count = jax.lax.while_loop(functools.partial(queue.running, narrower=narrower),
+                                                                queue.body, carry)
         periods.append(count)
         if narrower:  # the queue is dry: keep the live slots (stably, first) and drop the others
             in_slots = _slot_gather(in_slots, jnp.argsort(in_slots[1] < 0, stable=True)[:narrower])
