@@ -31,3 +31,31 @@ os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0")
 def pytest_sessionfinish(session, exitstatus):
     if _TEMPORARY:  # the process that made it (its xdist workers and subprocesses inherit the folder)
         shutil.rmtree(_CACHE, ignore_errors=True)
+
+
+# ORBITAL_JAX_TEST_PROFILE=FILE: every test's JAX tracing, lowering and compiling seconds (in this
+# process, not its subprocesses), one JSON line per test appended to FILE: where a run spends its time.
+if os.environ.get("ORBITAL_JAX_TEST_PROFILE"):
+    import collections
+    import json
+
+    import jax
+    import pytest
+
+    _SPENT, _COMPILED = collections.Counter(), []
+
+    def _listen(event, secs, **kwargs):
+        _SPENT.update({event: secs})
+        if event == "/jax/core/compile/backend_compile_duration":
+            _COMPILED.append((kwargs.get("fun_name", "?"), round(secs, 2)))
+
+    jax.monitoring.register_event_duration_secs_listener(_listen)
+
+    @pytest.hookimpl(hookwrapper=True)
+    def pytest_runtest_protocol(item, nextitem):
+        _SPENT.clear()
+        _COMPILED.clear()
+        yield
+        with open(os.environ["ORBITAL_JAX_TEST_PROFILE"], "a", encoding="utf-8") as handle:
+            handle.write(json.dumps({"test": item.nodeid, **{k: round(v, 3) for k, v in _SPENT.items()},
+                                     "compiled": _COMPILED}) + "\n")
