@@ -45,10 +45,10 @@ def test_bench_reports_every_engine_and_the_scaling_table(tmp_path, capsys):
 
 def test_the_command_rate_is_the_marginal_rate_of_whole_commands():
     """Each size is a whole orbital-survey process (the live steps are its runs.csv's); the rate is the
-    difference of live steps over the difference of wall times."""
-    row = bench_timings.bench_command([2, 6], ["--no-oracle", "--processes", "1", "--modes", "orbital", "--chunk", "8"])
+    difference of live steps over the difference of wall times. (5 and 6 worlds run the same program.)"""
+    row = bench_timings.bench_command([5, 6], ["--no-oracle", "--processes", "1", "--modes", "orbital", "--chunk", "8"])
     small, large = row["sizes"]
-    assert (small["worlds"], large["worlds"]) == (2, 6) and 0 < small["live_steps"] < large["live_steps"]
+    assert (small["worlds"], large["worlds"]) == (5, 6) and 0 < small["live_steps"] < large["live_steps"]
     assert all(len(r["wall_runs"]) == 1 and r["wall_s"] > 0 for r in row["sizes"])
     spent = max(large["wall_s"] - small["wall_s"], 1e-9)
     assert row["marginal_rate"] == (large["live_steps"] - small["live_steps"]) / spent

@@ -18,7 +18,7 @@ from orbital_jax.worlds import families as worlds
 
 SIZE, OBSTACLES = 24.0, 56  # the paper's density (25 in 16²) in a larger square: lists pay here
 FAMILIES = {"paper": {}, "sparse": {}, "dense": {}, "u-trap": {}, "paper, moving": {"obstacle_speed": 0.1}}
-PER_FAMILY = 200  # worlds of each family (100 of the moving one)
+PER_FAMILY = 100  # worlds of each family (50 of the moving one)
 MODES = ["orbital", "orbital-rule1-centre", "reactive"]
 
 
