@@ -30,6 +30,7 @@ from orbital_jax.campaign.runner import (
     make_plan,
     run_share,
 )
+from orbital_jax.core import tree
 from orbital_jax.core.types import PARAM_NAMES
 from orbital_jax.outputs import (
     comparison,
@@ -238,7 +239,7 @@ def _check_planner(config, batch) -> None:
     is one error line naming it, not a traceback from inside the compiled survey."""
 
 
-    world = jax.tree.map(lambda a: np.asarray(a)[0], batch)
+    world = tree.take_numpy(batch, 0)
     try:
         simulate.check_planner(planners.resolve(config.planner, config.params), world, config.params)
     except Exception as error:  # the user's code: whatever it raises is reported, in one line

@@ -522,7 +522,7 @@ def test_step_is_branch_free_and_rollout_scans():
     assert {"sqrt", "round", "select_n"} <= names  # the walker reached the laws (`trig.cos_sin` rounds)
     assert not {"cond", "switch", "while"} & names, names
     # With every noise compiled in (traced params), orbital-plus derives its groups again every period:
-    # a label propagation that loops until no label changes (`plus.geometry`), still without a branch.
+    # a label propagation that loops until no label changes (`method.plus_mechanisms.geometry`), still without a branch.
     plus_state = oj.init_state(w, P, Orbital(extended=True))  # what traced params run: the extended planner
     noisy = _primitives(jax.make_jaxpr(oj.step)(plus_state, w, P).jaxpr)
     assert {"random_bits", "while"} <= noisy and not {"cond", "switch"} & noisy, noisy

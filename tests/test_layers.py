@@ -42,7 +42,7 @@ LAYERS = (
 HEAVY = ("numba", "matplotlib", "IPython")
 # The package's modules that import a heavy dependency at their top, so that importing them inside a
 # function defers it.
-HEAVY_MODULES = ("orbital_jax.oracle.search", "orbital_jax.viz")
+HEAVY_MODULES = ("orbital_jax.oracle.search", "orbital_jax.core.float_text", "orbital_jax.viz")
 
 
 def _module_name(path: pathlib.Path, root: pathlib.Path) -> str:

@@ -1,7 +1,7 @@
 """The NumPy baseline (orbital_jax.numpy_baseline) against the plain-Python reference and the JAX batch.
 
 In float64 on random 25-obstacle worlds of the `paper` family, in both activation modes:
-- per-world outcomes (reached, collided, timed_out) equal to `reference.rollout`'s on every world; on every
+- per-world outcomes (reached, collided, timed_out) equal to `reference.engine.rollout`'s on every world; on every
   world that reaches the target, time_to_target, switches and time_avoiding equal and path_length,
   min_clearance and final_distance within 1e-8. A world that ends trapped is chaotic (the robot spins
   between obstacles for minutes and 1e-16 differences grow, see tests/test_reference.py), so it is compared

@@ -6,7 +6,7 @@ Two checks, both in float64 on random 25-obstacle worlds of the `paper` family, 
   trapped is chaotic (the robot spins between two obstacles for minutes and 1e-16 differences grow); it is
   compared until its poses first differ by 1e-8 and its outcome must still agree. A decision that differs
   must sit at a near-tie (a decision quantity within 1e-6 of its threshold), which is reported;
-- shadowing: every recorded period of every world is replayed by `reference.period` from the JAX state,
+- shadowing: every recorded period of every world is replayed by `reference.engine.period` from the JAX state,
   which must give the same decisions and the next pose within 1e-10, chaotic worlds included.
 The three readings of the paper that are switches (`rule2_overlap`, `attraction_saturated`,
 `avoidance_constant_speed`) get both checks in each of their survey modes, on a few paper worlds and on
@@ -142,7 +142,7 @@ def _free_running(params, n, batch, out, traj):
 
 
 def _shadows(params, n, batch, out, traj):
-    """Every live period of every world replayed by `reference.period` from the JAX state (module docstring)."""
+    """Every live period of every world replayed by `reference.engine.period` from the JAX state (module docstring)."""
     ref_params = reference.read_params(params)
     for i in range(len(out.reached)):
         scene = reference.read_world(_world(batch, i))

@@ -96,7 +96,12 @@ class Broken:
         raise RuntimeError("this planner is not finished")
 
 NOT_A_PLANNER = 3
+
+@dataclasses.dataclass(frozen=True)
+class NeedsArguments(Broken):
+    gain: float
 '''
+FAILS_AT_IMPORT = "raise ValueError('boom at import')\n"
 
 
 @pytest.mark.parametrize("spec, expect", [
@@ -106,11 +111,15 @@ NOT_A_PLANNER = 3
     ("{broken}:NOT_A_PLANNER", "is not a planner"),
     ("orbital={example}:Steer", "'orbital' is a mode already"),
     ("nothing-here", "expected module:attribute"),
+    ("{broken}:NeedsArguments", "NeedsArguments() failed (TypeError"),
+    ("{fails}:Anything", "cannot import {fails} (ValueError: boom at import)"),
 ])
 def test_a_planner_that_cannot_be_found_or_fails_is_one_line(tmp_path, capsys, spec, expect):
     broken = tmp_path / "broken.py"
     broken.write_text(BROKEN)
-    spec = spec.format(example=EXAMPLE, broken=broken)
+    fails = tmp_path / "fails.py"
+    fails.write_text(FAILS_AT_IMPORT)
+    spec, expect = (text.format(example=EXAMPLE, broken=broken, fails=fails) for text in (spec, expect))
     name = spec.partition("=")[0] if "=" in spec else spec.rpartition(":")[2]
     out = tmp_path / "out"
     status = cli.main(["--planner", spec, "--modes", f"orbital,{name}", "--out", str(out), *FLAGS])

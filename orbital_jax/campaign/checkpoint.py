@@ -1,5 +1,5 @@
 """Durable partial results of a survey, so that a killed run resumes where it stopped (`orbital-survey
---resume`, README "Speed, devices and clusters").
+--resume`, docs/speed.md).
 
 A run keeps, in `<out>/.orbital-survey-partial/`:
 - `manifest.json`: the run's configuration (its `fingerprint`: seed, configurations and their params,

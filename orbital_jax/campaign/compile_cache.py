@@ -1,6 +1,6 @@
 """The persistent compilation cache of the command-line tools: JAX's on-disk cache of compiled XLA
 programs, so that a command run again with the same shapes loads its programs instead of compiling
-them (the default `orbital-survey`: 14.4 s → 6.7 s on 2 cores, README "Speed").
+them (the default `orbital-survey`: 14.4 s → 6.7 s on 2 cores, docs/speed.md).
 
 Where it lives, first match wins: off with `--no-compile-cache` or `ORBITAL_JAX_COMPILE_CACHE=off`;
 JAX's own `JAX_COMPILATION_CACHE_DIR` when set; the folder `ORBITAL_JAX_COMPILE_CACHE` names; else

@@ -1,5 +1,5 @@
 """Running a survey on every core of a machine or on a cluster: host devices, pinned processes,
-`jax.distributed`, and each process's share of the worlds (README "Speed, devices and clusters").
+`jax.distributed`, and each process's share of the worlds (docs/speed.md).
 
 The functions that change how JAX starts (`use_all_cpu_cores`, `pin_to_core`) must run before JAX is
 initialised. Bad input is a ValueError (the command-line tools turn it into one error line).

@@ -29,16 +29,8 @@ from orbital_jax.core.types import Params, World, stack_worlds
 from orbital_jax.oracle.batch import compile_in_background, shortest_paths
 from orbital_jax.outputs.failures import failure_entries
 from orbital_jax.outputs.runs_table import config_rows, write_atomic
-from orbital_jax.survey.engine import (
-    REFILL_EVERY,
-    empty_results,
-    horizon,
-    make_configs,
-    run,
-    slicer,
-    world_groups,
-)
-from orbital_jax.survey.modes import PLUGINS
+from orbital_jax.survey.engine import REFILL_EVERY, empty_results, run, slicer
+from orbital_jax.survey.modes import PLUGINS, horizon, make_configs, world_groups
 from orbital_jax.survey.neighbours import auto_capacities
 from orbital_jax.timeline import mark
 from orbital_jax.worlds import families as worlds

@@ -242,7 +242,7 @@ class Metrics:
 
 @_pytree
 class Geometry:
-    """What the orbital-plus mechanisms derive from a world once per run (`plus.geometry`); shapes are
+    """What the orbital-plus mechanisms derive from a world once per run (`method.plus_mechanisms.geometry`); shapes are
     one world's, batch axes follow them."""
 
     group: Array  # (N,) int32, the group of each obstacle slot: the lowest slot index of its group

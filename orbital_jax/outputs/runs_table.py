@@ -12,7 +12,7 @@ from typing import Sequence
 
 import numpy as np
 
-from orbital_jax.survey.engine import Config
+from orbital_jax.survey.modes import Config
 
 OUTCOME_COLUMNS = ("reached", "collided", "timed_out", "success")
 

@@ -10,8 +10,7 @@ from typing import Sequence
 import jax
 import numpy as np
 
-from orbital_jax.survey.engine import Config
-from orbital_jax.survey.modes import PLANNER_OF, PLUGINS
+from orbital_jax.survey.modes import PLANNER_OF, PLUGINS, Config
 from orbital_jax.survey.stats import paired_gain, summarise
 from orbital_jax.worlds.worldfile import (
     params_to_json,

@@ -36,7 +36,12 @@ def _factory(target, name: str) -> Factory:
     """A family's factory from what a user gives: a planner class (built with no arguments), a planner
     object (every configuration runs it), or a function that builds one from the params."""
     if isinstance(target, type):
-        target = target()
+        try:
+            target = target()
+        except Exception as error:  # a class that needs arguments, or fails: one line, naming it
+            raise ValueError(f"planner {name!r}: {target.__name__}() failed ({type(error).__name__}: {error}); "
+                             "give a class that builds with no arguments, a planner object or a function "
+                             "of the params") from None
     if isinstance(target, Planner):
         return lambda params: target
     if not callable(target):
@@ -80,10 +85,10 @@ def load(spec: str):
     where, colon, attribute = spec.rpartition(":")
     if not colon or not where or not attribute:
         raise ValueError(f"planner {spec!r}: expected module:attribute or path/to/file.py:attribute")
+    if where.endswith(".py") and not os.path.isfile(where):
+        raise ValueError(f"planner {spec!r}: no such file {where}")
     try:
         if where.endswith(".py"):
-            if not os.path.isfile(where):
-                raise ValueError(f"planner {spec!r}: no such file {where}")
             name = "orbital_jax_planner_" + os.path.splitext(os.path.basename(where))[0]
             module_spec = importlib.util.spec_from_file_location(name, os.path.abspath(where))
             module = importlib.util.module_from_spec(module_spec)
@@ -91,8 +96,6 @@ def load(spec: str):
             module_spec.loader.exec_module(module)
         else:
             module = importlib.import_module(where)
-    except ValueError:
-        raise
     except Exception as error:  # the user's module failed to import: say where and why, in one line
         raise ValueError(f"planner {spec!r}: cannot import {where} ({type(error).__name__}: {error})") from None
     target = module

@@ -11,7 +11,7 @@ forward-mode derivative), then the same saturation, which keeps the ratio of v a
 
 Its local minima (F = 0 away from the target: a robot at rest in front of obstacles) are a property of
 the method, not an accident of this implementation: runs that end in one time out, and the survey counts
-them (README, "Other planners").
+them (docs/baselines.md).
 """
 
 from __future__ import annotations

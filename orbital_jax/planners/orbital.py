@@ -1,6 +1,6 @@
 """The paper's planner (docs/method.md, steps 1–9): Algorithm 1, Rule 1, Algorithm 2 with eq. 12 and
 Rules 2–3, the attraction and avoidance laws, saturation; and, compiled in with the static `extended`,
-the orbital-plus mechanisms (`orbital_jax.plus`, docs/method.md "Beyond the paper").
+the orbital-plus mechanisms (`orbital_jax.method.plus_mechanisms`, docs/method.md "Beyond the paper").
 
 Orbital and reactive activation, the rule ablations and the plus mechanisms are traced flags of
 `Params`: one program serves them all. Without `extended` the plus switches are not traced in at all,
@@ -31,7 +31,7 @@ class Memory:
     obstacle: jax.Array  # int32, obstacle avoided in the previous period, −1 if none
     direction: jax.Array  # +1 clockwise, −1 counter-clockwise, 0 if none
     rc: jax.Array  # limit-cycle radius of the previous period [m], 0 if none
-    # The world's groups and tangent-orbit margins (`plus.geometry`), None if not extended: an (N, ...)
+    # The world's groups and tangent-orbit margins (`method.plus_mechanisms.geometry`), None if not extended: an (N, ...)
     # placeholder would be selected and carried every period for nothing.
     geometry: Geometry | None
 

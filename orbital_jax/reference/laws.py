@@ -254,7 +254,7 @@ def saturate(v: float, w: float, v_max: float, w_max: float, keep_ratio: bool = 
 
 
 # ---------------------------------------------------------------------------------------------------------
-# Beyond the paper: the orbital-plus mechanisms (docs/method.md, "Beyond the paper"; orbital_jax/plus.py)
+# Beyond the paper: the orbital-plus mechanisms (docs/method.md, "Beyond the paper"; orbital_jax/method/plus_mechanisms.py)
 
 
 class Geometry(NamedTuple):

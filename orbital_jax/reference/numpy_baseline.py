@@ -347,7 +347,7 @@ def rollout(worlds: World, params: Params = Params(), num_steps: int | None = No
     """Run `num_steps` periods (default `num_steps_for(params)`) of every world of a batched `World`.
 
     `worlds`: leaves with a leading axis B (numpy or anything `np.asarray` takes, e.g. from
-    `orbital_jax.stack_worlds` or `orbital_jax.worlds.generate`); `params`: one scalar configuration.
+    `orbital_jax.stack_worlds` or `orbital_jax.worlds.families.generate`); `params`: one scalar configuration.
     `stop_when_done`: leave the time loop as soon as every world is finished (the results are the same).
     `compact`: work only on the live worlds (finished ones leave the working arrays) instead of computing
     every world and freezing the finished ones with `np.where` (the results are the same).

@@ -12,8 +12,8 @@ import numpy as np
 from orbital_jax.core.types import Params
 from orbital_jax.outputs.survey_folder import SurveyDataError
 from orbital_jax.studies.cells import ci, pct, spl
-from orbital_jax.survey.engine import planner_of
 from orbital_jax.survey.modes import MODES as ALL_MODES
+from orbital_jax.survey.modes import planner_of
 from orbital_jax.worlds import families as worlds
 
 MODES = "orbital,reactive,orbital-plus,apf,dwa"

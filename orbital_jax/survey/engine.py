@@ -30,7 +30,8 @@ from orbital_jax.sim.noise import Noise
 from orbital_jax.sim.simulate import finished, init_state, noise_for, planner_for, step
 from orbital_jax.survey import neighbours
 
-# The catalogue of modes and configurations, read through this module too (survey.MODES, survey.make_configs).
+# The catalogue of modes and configurations (survey.modes), also read through the engine by notebooks and
+# tests (`from orbital_jax.survey import engine as survey`; survey.make_configs); the package imports modes.
 from orbital_jax.survey.modes import (  # noqa: F401
     MODES,
     PLANNER_OF,
@@ -89,7 +90,7 @@ def slot_widths(slots: int, min_slots: int | None = None) -> tuple[int, ...]:
 # copy of the loop in the program, which doubled the default survey's compile (3.8 → 7.6 s cold on 2 cores)
 # and its load from the persistent cache (0.7 → 1.4 s), while the saving is per chunk: none measurable at
 # 8000 jobs, 0.7–1.3 s of 8 s at 40 000 (`orbital-survey --no-oracle --processes 1 --worlds 20000
-# --min-slots 128`, then 256, twice each, warm: README "Speed").
+# --min-slots 128`, then 256, twice each, warm: docs/speed.md).
 HALVING_FROM_JOBS = 20_000
 
 
@@ -425,7 +426,7 @@ def run(
             failed = _by_config(failed, len(program.members), len(indices))
             again = np.flatnonzero(failed.any(axis=0))
             if len(again):  # a list missed something: those worlds again with the full pass, exactly
-                subset = _split(jax.tree.map(lambda a: a[again], batch), len(again), part, devices)
+                subset = _split(tree.take(batch, again), len(again), part, devices)
                 redo, redo_periods, _ = program.run("full", *subset, stats)
                 for n in OUTCOME_NAMES:
                     got[n][:, again] = _by_config(getattr(redo, n), len(program.members), len(again))
@@ -452,8 +453,8 @@ def run(
 def empty_results(sample: World, configs: Sequence[Config], dtype) -> dict[str, np.ndarray]:
     """What `run` returns for no worlds: (len(configs), 0) columns of the types a run gives them (found
     from `sample`, a batch of one world, without running it)."""
-    world = jax.tree.map(lambda a: a[0], _cast(sample, dtype))
-    params = jax.tree.map(lambda a: a[0], stack_params(configs[:1], dtype))
+    world = tree.take(_cast(sample, dtype), 0)
+    params = tree.take(stack_params(configs[:1], dtype), 0)
     types = jax.eval_shape(lambda w, p: outcome(init_state(w, p), w, p), world, params)
     return {name: np.zeros((len(configs), 0), getattr(types, name).dtype) for name in OUTCOME_NAMES}
 

@@ -128,7 +128,7 @@ def valid_obstacles(world: World) -> np.ndarray:
 
 def influence_radii(world: World, params: Params):
     """R_I of every slot as the run used it: with tangent orbits (orbital-plus) each obstacle's narrowed
-    margin (`plus.geometry`), else the paper's."""
+    margin (`method.plus_mechanisms.geometry`), else the paper's."""
     margin = plus.geometry(world, params).margin if bool(np.asarray(params.tangent_orbits)) else None
     return influence_radius(world, params, margin)
 

@@ -21,7 +21,6 @@ from typing import Any, Iterable, Iterator, Sequence
 import jax
 import numpy as np
 
-from orbital_jax.core.float_text import tables_json
 from orbital_jax.core.types import (
     FLAG_NAMES,
     PARAM_NAMES,
@@ -256,7 +255,7 @@ def batch_to_json(batch: World, rows: Sequence[int], metas: Sequence[dict | None
 
 # Numbers of obstacle tables this process writes with Python's json before it turns to `float_text`'s
 # compiled writer (4× faster, byte for byte the same): below, Python costs less than compiling that writer
-# (4 s on a first run: README "Speed"), so a survey of a few thousand worlds never compiles it.
+# (4 s on a first run: docs/speed.md), so a survey of a few thousand worlds never compiles it.
 COMPILED_TABLES_AFTER = 2_000_000
 _tables_written = [0]
 
@@ -267,8 +266,9 @@ def _tables_json(tables: np.ndarray, counts: np.ndarray) -> list[str]:
     _tables_written[0] += int(np.sum(counts)) * tables.shape[2]
     if _tables_written[0] <= COMPILED_TABLES_AFTER:
         return [json.dumps(tables[w, :counts[w]].tolist()) for w in range(len(counts))]
+    from orbital_jax.core import float_text  # deferred: Numba, imported only for a large output
 
-    return tables_json(tables, counts)
+    return float_text.tables_json(tables, counts)
 
 
 def batch_to_text(batch: World, rows: Sequence[int], metas: Sequence[dict | None], ids: Sequence[int | None],
