@@ -214,7 +214,6 @@ def main(argv=None) -> int:
               f"({best_row['cpu_rate']:.3g} live world-steps per CPU second):")
         report["command"] = bench.command_table(command_sizes, cores, args.repeat, best_row, loop)
     if args.out:
-
         write_atomic(args.out, json.dumps(report, indent=1))
     return 0
 

@@ -390,12 +390,21 @@ def _survey(args, plan, local=None) -> int:
 
 
 def main(argv=None) -> int:
+    """orbital-survey. `--x64` switches JAX to float64 for this command only: a caller in the same process
+    (a notebook, a test) gets its own setting back."""
+    x64 = jax.config.jax_enable_x64
+    try:
+        return _main(argv)
+    finally:
+        jax.config.update("jax_enable_x64", x64)
+
+
+def _main(argv) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     try:
         args = build_parser().parse_args(argv)
         mark("imports (Python, NumPy, JAX)", fresh=not args.local_share)
         if args.pin_core is not None:  # a --processes child: its parent reports an interrupt once
-
             signal.signal(signal.SIGINT, signal.SIG_IGN)
             parallel.pin_to_core(args.pin_core)
             parallel.exit_with_parent()
@@ -405,7 +414,6 @@ def main(argv=None) -> int:
         chosen_devices = args.devices  # 0: not chosen (_configure sets it to every device)
         parallel.start_distributed(args.coordinator, args.num_processes, args.process_id)
         if args.x64:
-
             jax.config.update("jax_enable_x64", True)
 
         compile_cache.enable(args.no_compile_cache)
@@ -423,12 +431,10 @@ def main(argv=None) -> int:
                     plan.num_worlds * len(plan.configs), plan.num_worlds * len(plan.groups) * args.oracle)
             cores = parallel.local_cores(args.processes) if args.processes > 1 else None
             if not args.min_slots:  # each process's share of the jobs decides
-
                 share = -(-plan.num_worlds // max(args.processes, args.num_processes))
                 args.min_slots = default_min_slots(share * len(plan.configs), args.slots)
             mark("input checked")
             if args.resume and not args.local_share:  # another configuration: refused before any work
-
                 found = Checkpoint(args.out, fingerprint(plan, _options(args), cores and len(cores))).check()
                 if not found and not args.resume_or_start:  # a mistyped --out would silently start afresh
                     raise UsageError(f"--resume: no interrupted run in {args.out} (no {FOLDER}/ there); run "
@@ -443,7 +449,6 @@ def main(argv=None) -> int:
         return 130
     try:
         if args.local_share:  # a --processes child: its share of the worlds, kept on disk for the parent
-
             run_share(plan, _options(args), args.out, args.process_id, args.num_processes)
             # Its results are written and closed (its chunks fsync'd). The interpreter's teardown (XLA's
             # and Numba's runtimes, 0.3-0.4 s) would only delay the parent, which waits for it to end.
@@ -451,7 +456,6 @@ def main(argv=None) -> int:
             sys.stderr.flush()
             os._exit(0)
         if args.pin_core is None and args.process_id == 0:
-
             for line in end_warnings(plan, oracle=args.oracle):
                 print(f"orbital-survey: warning: {line}", file=sys.stderr)
         # every input is checked here once: the local processes will not fail on it

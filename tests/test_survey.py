@@ -77,10 +77,12 @@ def test_batched_step_pairs_each_slot_with_its_world_and_params():
 
 
 def test_x64_survey_runs_in_float64(tmp_path):
-    """`--x64` once crashed in the queue loop (int64 job counters against its int32 carry)."""
+    """`--x64` once crashed in the queue loop (int64 job counters against its int32 carry); it is the
+    command's own: the calling process gets float32 back (it once leaked into the next tests)."""
     status, out = _run(tmp_path, "x64", "--worlds", "4", "--x64")
     assert status == 0
     assert json.loads((out / "summary.json").read_text())["run"]["dtype"] == "float64"
+    assert not jax.config.jax_enable_x64
 
 
 def test_a_seed_gives_the_same_worlds_with_and_without_x64():

@@ -219,7 +219,6 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
     width = sum(len(block) for block in blocks)
     oracle_compile = None
     if options.oracle:  # compiled (or loaded) beside the first chunk's programs
-
         oracle_compile = compile_in_background()
     table, resumed, chunks, computed = {}, 0, 0, 0
     bar = tqdm(total=width * len(plan.groups), unit="world", disable=not progress, desc="survey")
@@ -282,7 +281,6 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
 def say(progress: bool, text: str) -> None:
     """A phase line on the terminal (stderr, above the progress bar), when the run shows its progress."""
     if progress:
-
         tqdm.write(f"orbital-survey: {text}", file=sys.stderr)
 
 

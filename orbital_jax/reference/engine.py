@@ -58,7 +58,6 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
     if planner == "orbital":
         decision = orbital_decision(estimate, seen, params, geometry(seen, params) if geom is None else geom)
     else:
-
         decision = reference_planners.DECISIONS[planner](estimate, seen, params)
     v, w, avoid, k, direction, rc, v2 = decision
     if drawn is not None:  # the actuator noise, after saturation
