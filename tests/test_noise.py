@@ -1,4 +1,4 @@
-"""Uncertainty (`orbital_jax.noise`, `orbital_jax.motion`, docs/robustness.md): a noise level of zero is the
+"""Uncertainty (`orbital_jax.sim.noise`, `orbital_jax.sim.motion`, docs/robustness.md): a noise level of zero is the
 noiseless run exactly, noisy runs are reproducible whatever the chunk, slot, device and repetition, the
 compiled simulator agrees in float64 with the plain reference fed the same draws (every noise, a sensing
 range and moving obstacles, for every planner family), moving obstacles reflect at their bounds and are

@@ -1,4 +1,4 @@
-"""The NumPy baseline (orbital_jax.numpy_baseline) against the plain-Python reference and the JAX batch.
+"""The NumPy baseline (orbital_jax.reference.numpy_baseline) against the plain-Python reference and the JAX batch.
 
 In float64 on random 25-obstacle worlds of the `paper` family, in both activation modes:
 - per-world outcomes (reached, collided, timed_out) equal to `reference.engine.rollout`'s on every world; on every

@@ -311,7 +311,7 @@ def test_the_disc_tests_in_passes_give_the_lengths_of_one_pass(monkeypatch):
 
 @pytest.mark.parametrize("family", ["paper", "sparse", "dense", "u-trap"])
 def test_the_lazy_batch_search_agrees_with_the_whole_tangent_graph(family):
-    """`shortest_paths` (tangent_search: lazy A*, only the graph it reaches) against `shortest_path` (the
+    """`shortest_paths` (oracle.search: lazy A*, only the graph it reaches) against `shortest_path` (the
     whole graph) on 150 worlds, with robot radii from 0.1 to 1.6 m: wider robots merge discs into
     overlapping clusters (covered arcs), nest them and close gaps (impassable worlds)."""
     batch = worlds.generate(11, np.arange(150), family)

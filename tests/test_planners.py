@@ -1,5 +1,5 @@
 """The classic planners beside the limit cycles (`orbital_jax.planners.apf`, `.dwa`) against their
-plain-Python references (`orbital_jax.reference_planners`) in float64, and what the static planner
+plain-Python references (`orbital_jax.reference.planners`) in float64, and what the static planner
 family guarantees: a grid is sized to hold its windows, and the potential field's local minimum is there
 to be measured (tests/test_survey.py: the orbital rows do not change when other planners run beside them).
 

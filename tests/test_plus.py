@@ -1,4 +1,4 @@
-"""The orbital-plus mechanisms (orbital_jax.plus, control.tangent_approach; docs/method.md, "Beyond the
+"""The orbital-plus mechanisms (orbital_jax.method.plus_mechanisms, control.tangent_approach; docs/method.md, "Beyond the
 paper") one at a time, in float64: the world's groups and margins against the reference and against
 their definitions, the speed bound of safe tracking against the geometry of the Euler step, the tangent
 approach's θ̇_d against a finite difference and its continuity with the limit cycle on the orbit."""

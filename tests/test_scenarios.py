@@ -1,4 +1,4 @@
-"""The paper's qualitative results on the figure worlds of orbital_jax.scenarios (default Params unless
+"""The paper's qualitative results on the figure worlds of orbital_jax.worlds.scenarios (default Params unless
 said). All five worlds are padded to one slot count and run as one batch by one compiled program; each
 configuration of Params is a new value of the same traced argument, not a recompilation (padding does not
 change a run: tests/test_invariants.py checks it)."""
