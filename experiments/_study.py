@@ -31,8 +31,6 @@ def add_study_flags(p: argparse.ArgumentParser, name: str) -> None:
 def run_survey_quietly(argv: list[str]) -> None:
     """`orbital-survey argv` in this process, its table discarded; RuntimeError if it fails (it has said
     why on stderr)."""
-
-
     with contextlib.redirect_stdout(io.StringIO()):
         status = survey.main(argv)
     if status != 0:

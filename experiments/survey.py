@@ -237,8 +237,6 @@ def _configure(args):
 def _check_planner(config, batch) -> None:
     """One period of a user's planner traced (nothing runs) on the first world: a planner that fails there
     is one error line naming it, not a traceback from inside the compiled survey."""
-
-
     world = tree.take_numpy(batch, 0)
     try:
         simulate.check_planner(planners.resolve(config.planner, config.params), world, config.params)
@@ -348,8 +346,6 @@ def _check_process_flags(args) -> None:
 def _survey(args, plan, local=None) -> int:
     """Run the checked survey (as the `local` processes of campaign.run_plan, when --processes starts
     them), write its outputs and print its table; the exit status."""
-
-
     options = _options(args)
     started = time.perf_counter()
     try:

@@ -214,8 +214,6 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
     share), each world group on the worlds built for it, chunk by chunk: a chunk finished earlier (by an
     interrupted run, or by a local process) is read back from `checkpoint`, the others are computed and
     saved there as they finish. The results in configuration order, (configs, worlds of the blocks)."""
-
-
     width = sum(len(block) for block in blocks)
     oracle_compile = None
     if options.oracle:  # compiled (or loaded) beside the first chunk's programs
@@ -323,8 +321,6 @@ def run_plan(plan: Plan, options: Options, out: str, resume: bool = False, local
     independent JAX programs, not a distributed one: each loads the same compiled programs from the
     persistent cache (jax.distributed's process 1 and up never write it, so they compiled afresh on
     every run) and nothing is gathered over the network."""
-
-
     if local is not None:
         count, start = local
         checkpoint = Checkpoint(out, fingerprint(plan, options, count))

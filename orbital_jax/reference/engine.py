@@ -98,8 +98,6 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
 def draws(scene: Scene, t: int):
     """The noise draws of period t of the scene's world (`noise.draws`, every group, in JAX's current
     precision, as numpy arrays): the very numbers the compiled simulator draws."""
-
-
     drawn = noise.draws(np.asarray(scene.key, np.uint32), t, scene.slots, jnp.result_type(float))
     return jax.tree.map(np.asarray, drawn)
 

@@ -39,8 +39,6 @@ def _rows(folder: str) -> list[dict]:
 def at_rest(folder: str, family: str, mode: str = "apf") -> tuple[int, int]:
     """(time-outs of `mode` in the survey in `folder`, those that end at rest: `ends_at_rest` of each
     replayed on its world)."""
-
-
     timed_out = [int(r["world"]) for r in _rows(folder) if r["mode"] == mode and r["timed_out"] == "1"]
     if not timed_out:
         return 0, 0

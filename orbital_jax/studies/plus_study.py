@@ -75,8 +75,6 @@ def group_shapes(num_worlds: int = 1000) -> str:
     R_R + margin like a circle of influence, would hold the start or the target. The circle is centred on
     the members' centroid; the ellipse has the centres' principal axes and semi-axes s·(half extents),
     s the least that keeps every member's disc inside by ρ(c) + R_O / min(a, b) ≤ 1 (a sufficient test)."""
-
-
     params = Params().replace(**MODES["orbital-plus"])
     batch = jax.tree.map(np.asarray, worlds.generate(0, np.arange(num_worlds), "paper", 25, params))
     groups = np.asarray(jax.jit(jax.vmap(lambda w: plus.geometry(w, params)))(batch).group)

@@ -318,8 +318,6 @@ def obstacle_child(obstacles: int, lists: str, num_worlds: int, slots: int, min_
     default params: the first 200 s of each run) on `num_worlds` paper worlds of `obstacles` obstacles
     at the paper's density (the square's side 16 √(obstacles / 25) m), with candidate lists ("auto") or
     without ("off"); the second of two runs is timed."""
-
-
     side = 16.0 * math.sqrt(obstacles / 25.0)
     family = worlds.make_family("paper", obstacles=obstacles, size=side)
     base = Params()
