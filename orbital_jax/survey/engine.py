@@ -111,7 +111,7 @@ class _Queue(NamedTuple):
     jobs: int
     live_jobs: Any  # the jobs of real worlds (traced)
     every: int  # periods between two refills
-    num_steps: int
+    num_steps: Any  # the horizon, in periods (traced: one program serves every horizon)
     planner: Any
     noise: Noise
     lists: neighbours.Tiers | None
@@ -206,12 +206,14 @@ class _Queue(NamedTuple):
         return jnp.any(job >= 0) & ((next_job < self.live_jobs) | (jnp.sum(job >= 0) > narrower))
 
 
-@partial(jax.jit, static_argnames=("num_steps", "slots", "min_slots", "planner", "noise", "lists"))
-def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps: int, slots: int,
+@partial(jax.jit, static_argnames=("slots", "min_slots", "planner", "noise", "lists"))
+def evaluate_chunk(worlds: World, params: Params, num_valid, num_steps, slots: int,
                    min_slots: int | None = None, planner=None, noise=None, lists: neighbours.Tiers | None = None):
     """Outcomes (configs, worlds) of one chunk whose first `num_valid` worlds are real (the rest is
-    padding and is not run), the number of periods run at each of the `slot_widths`, and (configs,
-    worlds) whether a job's candidate list failed it (overflowed, or went stale: `neighbours`).
+    padding and is not run), each job run to at most `num_steps` periods (an int32 scalar, traced: the
+    horizon is not compiled in, so one program serves every t_max), the number of periods run at each of
+    the `slot_widths`, and (configs, worlds) whether a job's candidate list failed it (overflowed, or went
+    stale: `neighbours`).
 
     The chunk is a queue of jobs, every config × every world. `slots` jobs run side by side (`step` on a
     batch whose slot axis comes last, see `simulate`); a slot whose world is finished hands its outcome
@@ -272,20 +274,21 @@ def _header(worlds: World) -> World:
 
 
 @functools.lru_cache(maxsize=None)
-def _sharded_chunk(devices: int, num_steps: int, slots: int, min_slots: int, planner, noise, lists=None):
+@functools.lru_cache(maxsize=64)
+def _sharded_chunk(devices: int, slots: int, min_slots: int, planner, noise, lists=None):
     """`evaluate_chunk` on `devices` devices at once: the chunk's worlds are split into one queue per
     device along a 1-D mesh (`shard_map`), each device running its own loop with no communication."""
     mesh = jax.make_mesh((devices,), ("worlds",), axis_types=(jax.sharding.AxisType.Auto,),
                          devices=jax.local_devices()[:devices])
 
-    def per_device(worlds, params, num_valid):
+    def per_device(worlds, params, num_valid, num_steps):
         out, periods, failed = evaluate_chunk(tree.take(worlds, 0), params, num_valid[0], num_steps, slots, min_slots,
                                               planner, noise, lists)
         return jax.tree.map(lambda a: a[None], out), periods[None], failed[None]
 
     spec = P("worlds")
     # check_vma=False: the queue loop starts from constants (replicated) and carries per-device values.
-    return jax.jit(jax.shard_map(per_device, mesh=mesh, in_specs=(spec, P(), spec), out_specs=(spec, spec, spec),
+    return jax.jit(jax.shard_map(per_device, mesh=mesh, in_specs=(spec, P(), spec, P()), out_specs=(spec, spec, spec),
                                  check_vma=False))
 
 
@@ -302,13 +305,28 @@ def _by_config(column, configs: int, worlds: int) -> np.ndarray:
     return np.array(np.moveaxis(np.asarray(column), 0, 1).reshape(configs, -1)[:, :worlds])
 
 
+@functools.lru_cache(maxsize=64)
+def _compiled(function, structure, leaves: tuple):
+    """`function` (a `_sharded_chunk`) compiled, or loaded from JAX's persistent cache, for arguments of
+    tree `structure` whose leaves have the (shape, dtype) of `leaves`: once per process, so that the
+    surveys of a session, or of a test suite, that share a program do not trace and lower it again."""
+    args = jax.tree.unflatten(structure, [jax.ShapeDtypeStruct(shape, dtype) for shape, dtype in leaves])
+    return function.lower(*args).compile()
+
+
+def _compile(function, *args):
+    """`_compiled` for these arguments."""
+    leaves, structure = jax.tree.flatten(args)
+    return _compiled(function, structure, tuple((a.shape, a.dtype) for a in leaves))
+
+
 class _Program:
     """One compiled program of a survey: its configurations (`members`, in the survey's order), their
     stacked params, the slot widths it runs at, and its sharded chunk function with the full pass
     (`full`) and with candidate lists (`listed`, None without); each compiled on first use, timed."""
 
-    def __init__(self, members, params, widths, full, listed):
-        self.members, self.params, self.widths = members, params, widths
+    def __init__(self, members, params, num_steps, widths, full, listed):
+        self.members, self.params, self.num_steps, self.widths = members, params, num_steps, widths
         self.functions = {"full": full, "listed": listed}
         self.compiled = {}
 
@@ -316,10 +334,10 @@ class _Program:
         """(outcomes, periods per width, list failures) of one chunk, on the device, fetched."""
         if which not in self.compiled:  # compiled (or loaded from the persistent cache) on first use, timed
             started = time.perf_counter()
-            self.compiled[which] = self.functions[which].lower(split, self.params, num_valid).compile()
+            self.compiled[which] = _compile(self.functions[which], split, self.params, num_valid, self.num_steps)
             if stats is not None:
                 stats["compile_s"] = stats.get("compile_s", 0.0) + time.perf_counter() - started
-        return jax.device_get(self.compiled[which](split, self.params, num_valid))
+        return jax.device_get(self.compiled[which](split, self.params, num_valid, self.num_steps))
 
 
 def _tiers(entry, slot_count: int) -> neighbours.Tiers | None:
@@ -349,9 +367,9 @@ def _programs(configs, slot_count, lists, devices, num_steps, slots, min_slots, 
         for tiers, members in split.items():
             width = min(slots, part * len(members), 1 << max(real * len(members) - 1, 0).bit_length())
             params = jax.tree.map(jnp.asarray, stack_params([configs[c] for c in members], dtype))
-            full = _sharded_chunk(devices, num_steps, width, min_slots, planner, noise)
-            programs.append(_Program(members, params, np.array(slot_widths(width, min_slots)), full,
-                                     _sharded_chunk(devices, num_steps, width, min_slots, planner, noise, tiers)
+            full = _sharded_chunk(devices, width, min_slots, planner, noise)
+            programs.append(_Program(members, params, jnp.int32(num_steps), np.array(slot_widths(width, min_slots)), full,
+                                     _sharded_chunk(devices, width, min_slots, planner, noise, tiers)
                                      if tiers is not None else None))
     return programs
 
