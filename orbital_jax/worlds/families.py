@@ -48,7 +48,8 @@ FAMILY_PARAMS = ("obstacles", "r_min", "r_max", "max_overlap", "obstacle_speed",
 
 @dataclasses.dataclass(frozen=True)
 class Family:
-    """A world family and its parameters (static: the generator compiles once per family point)."""
+    """A world family and its parameters (the generator compiles once per name, obstacle count, and
+    whether overlaps are bounded and obstacles move: `_Drawn`)."""
 
     name: str = "paper"
     obstacles: int = 25  # obstacles drawn (dense: 1.6 × as many slots)
@@ -111,7 +112,40 @@ LOW = 10.0  # the lower corner of the square (fig. 11's frame: [10, 26] m at the
 _CANDIDATES = 8  # candidate draws per slot for rejection sampling
 
 
-def _clear_of_ends(centres, radii, params: Params, f: Family):
+@partial(jax.tree_util.register_dataclass, data_fields=["r_min", "r_max", "max_overlap", "obstacle_speed", "high", "far"],
+         meta_fields=["name", "slots", "bounded", "moving"])
+@dataclasses.dataclass(frozen=True)
+class _Drawn:
+    """A Family as the generator reads it: what shapes the program static (the name, the slot count, and
+    whether overlaps are bounded and obstacles move), its numbers traced float32 scalars, so that one
+    program draws every point of a sweep of r_min, r_max, max_overlap, obstacle_speed or size. Each
+    number is the float32 of the Python value a program compiled per point held as a constant (the
+    corners computed in Python's float64, then rounded), so the worlds are the same bit for bit."""
+
+    name: str
+    slots: int
+    bounded: bool  # max_overlap < inf
+    moving: bool  # obstacle_speed > 0
+    r_min: jax.Array
+    r_max: jax.Array
+    max_overlap: jax.Array
+    obstacle_speed: jax.Array
+    high: jax.Array  # LOW + size: the square's upper corner [m]
+    far: jax.Array  # LOW + size − 1: the target's coordinates [m]
+
+    @staticmethod
+    def of(f: Family) -> _Drawn:
+        numbers = (f.r_min, f.r_max, f.max_overlap, f.obstacle_speed, LOW + f.size, f.target[0])
+        return _Drawn(f.name, f.slots, f.max_overlap != math.inf, f.obstacle_speed > 0, *map(np.float32, numbers))
+
+    start = Family.start
+
+    @property
+    def target(self):
+        return (self.far, self.far)
+
+
+def _clear_of_ends(centres, radii, params: Params, f: _Drawn):
     """Candidates whose circle of influence leaves the start and the target outside (with 5 cm to spare)."""
     r_infl = params.robot_radius + radii + params.margin + 0.05
     clear = jnp.ones(radii.shape, bool)
@@ -134,16 +168,16 @@ def _first_accepted(accepted, centres, radii, n):
     return obstacles, accepted[order]
 
 
-def _random_obstacles(key, n, params, f: Family):
+def _random_obstacles(key, n, params, f: _Drawn):
     """n obstacles of family f by rejection from n·_CANDIDATES uniform draws in its square; with a finite
     `max_overlap`, greedily keep only candidates whose circle of influence overlaps no earlier kept one by
     more than it."""
     m = n * _CANDIDATES
     k_xy, k_r = jax.random.split(key)
-    centres = jax.random.uniform(k_xy, (m, 2), minval=LOW, maxval=LOW + f.size)
+    centres = jax.random.uniform(k_xy, (m, 2), minval=LOW, maxval=f.high)
     radii = jax.random.uniform(k_r, (m,), minval=f.r_min, maxval=f.r_max)
     ok = _clear_of_ends(centres, radii, params, f)
-    if f.max_overlap != math.inf:
+    if f.bounded:
         r_infl = params.robot_radius + radii + params.margin
 
         def keep(i, kept):
@@ -156,7 +190,7 @@ def _random_obstacles(key, n, params, f: Family):
     return _first_accepted(ok, centres, radii, n)
 
 
-def _u_group(key, params, f: Family):
+def _u_group(key, params, f: _Drawn):
     """Seven obstacles of radius 0.6 m in a U (three at the bottom, two on each arm) opening toward the
     start, centred near a random point of the start–target diagonal, tilted by up to ±30°."""
     k_s, k_t = jax.random.split(key)
@@ -173,7 +207,7 @@ def _u_group(key, params, f: Family):
     return jnp.concatenate([centre + rotated, jnp.full((7, 1), 0.6)], axis=-1)
 
 
-def _u_trap(key, f: Family, params):
+def _u_trap(key, f: _Drawn, params):
     k1, k2, k3 = jax.random.split(key, 3)
     n = f.slots
     groups = jnp.concatenate([_u_group(k1, params, f), _u_group(k2, params, f)])
@@ -186,7 +220,7 @@ def _u_trap(key, f: Family, params):
     return jnp.concatenate([groups, rest]), jnp.concatenate([valid_groups, rest_valid])
 
 
-def _one_world(key, f: Family, params: Params) -> World:
+def _one_world(key, f: _Drawn, params: Params) -> World:
     if f.name == "u-trap":
         obstacles, valid = _u_trap(key, f, params)
     else:
@@ -194,9 +228,9 @@ def _one_world(key, f: Family, params: Params) -> World:
     start, target = jnp.array(f.start), jnp.array(f.target)
     heading = jnp.arctan2(target[1] - start[1], target[0] - start[0])
     moving = None
-    if f.obstacle_speed > 0:
+    if f.moving:
         moving = Motion(random_velocities(key, valid, f.obstacle_speed, start.dtype),
-                        jnp.array([LOW, LOW, LOW + f.size, LOW + f.size], start.dtype))
+                        jnp.stack([LOW, LOW, f.high, f.high]).astype(start.dtype))
     return World(start, heading, target, jnp.asarray(params.target_radius, start.dtype),
                  jnp.where(valid[:, None], obstacles, 0.0), valid,
                  jax.random.key_data(jax.random.fold_in(key, NOISE_STREAM)), moving)
@@ -231,14 +265,14 @@ def generate(seed: int, indices, family: str | Family = "paper", num_obstacles: 
     # Drawn in 32 bits whatever the run's precision, then cast to it: `jax.random` draws other numbers in
     # float64, and a seed must give the same worlds with and without x64 (float32 values are exact there).
     with jax.enable_x64(False):
-        batch = _generate(jnp.uint32(seed), jnp.asarray(padded, jnp.int32), ends, family)
+        batch = _generate(jnp.uint32(seed), jnp.asarray(padded, jnp.int32), ends, _Drawn.of(family))
     real = np.dtype(jnp.result_type(float))
     return jax.tree.map(lambda a: np.asarray(a)[:count].astype(real if np.issubdtype(a.dtype, np.floating) else a.dtype),
                         batch)
 
 
-@partial(jax.jit, static_argnames=("family",))
-def _generate(seed, indices, ends, family: Family) -> World:
+@jax.jit
+def _generate(seed, indices, ends, family: _Drawn) -> World:
     robot_radius, margin, target_radius = ends
     params = Params().replace(robot_radius=robot_radius, margin=margin, target_radius=target_radius)
     base = jax.random.key(seed)
