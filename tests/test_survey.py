@@ -175,9 +175,11 @@ def test_survey_compiles_once_for_repeated_calls_with_the_same_shapes():
     make = lambda idx: worlds.generate(0, idx, "sparse", 25, base)  # noqa: E731
     survey.run(make, 10, configs, num_steps_for(base), chunk=5, progress=False)
     before = traces.count("chunk")
-    other = survey.make_configs(base.replace(margin=0.8, xi=0.2), ["orbital-no-rule2", "reactive"])
-    for seed_configs in (configs, other):  # new param values and modes: traced leaves, no retrace
-        survey.run(make, 10, seed_configs, num_steps_for(base), chunk=5, progress=False)
+    longer = base.replace(margin=0.8, xi=0.2, t_max=80.0)
+    other = survey.make_configs(longer, ["orbital-no-rule2", "reactive"])
+    # new param values, modes and horizon (traced, as the leaves are): no retrace
+    for seed_configs, horizon in ((configs, num_steps_for(base)), (other, num_steps_for(longer))):
+        survey.run(make, 10, seed_configs, horizon, chunk=5, progress=False)
     assert traces.count("chunk") == before
 
 

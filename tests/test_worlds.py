@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from orbital_jax import Params
+from orbital_jax.core import traces
 from orbital_jax.worlds import families as worlds
 
 PARAMS = Params()
@@ -69,6 +70,19 @@ def test_a_looser_bound_lets_more_obstacles_in():
     counts = [_numpy(worlds.generate(0, np.arange(64), worlds.make_family("paper", max_overlap=m))).valid.sum()
               for m in (0.0, 0.5, 1.0, math.inf)]
     assert counts == sorted(counts) and counts[-1] == 64 * 25 and counts[0] < counts[-1]
+
+
+def test_a_family_sweep_draws_every_point_with_one_program():
+    """r_min, r_max, max_overlap, obstacle_speed and size are traced: a sweep of them traces the generator
+    once per kind of point (bounded overlap or not, moving or not), and each point still draws its own."""
+    points = [{"max_overlap": 0.5}, {"max_overlap": 1.0, "r_min": 0.4}, {"max_overlap": 0.2, "size": 20.5},
+              {"obstacle_speed": 0.1}, {"obstacle_speed": 0.3, "r_max": 0.9, "size": 18.0}]
+    drawn = [_numpy(worlds.generate(0, np.arange(8), worlds.make_family("paper", **points[i]))) for i in (0, 3)]
+    before = traces.count("worlds")
+    drawn += [_numpy(worlds.generate(0, np.arange(8), worlds.make_family("paper", **p))) for p in points[1:3] + points[4:]]
+    assert traces.count("worlds") == before
+    assert len({d.obstacles.tobytes() for d in drawn}) == len(drawn)  # each point its own worlds
+    assert drawn[3].target[0, 0] == np.float32(10.0 + 20.5 - 1.0)  # the size drawn with: its target corner
 
 
 def test_world_i_depends_only_on_seed_family_point_and_index():

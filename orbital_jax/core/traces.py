@@ -5,6 +5,8 @@ notebooks read it; `traced(name)` runs inside the function JAX traces, so it cou
 
 - "rollout": `simulate.rollout`, one program per planner, noise, `num_steps`, `record` and input shape;
 - "chunk": the survey's chunk program (`survey.evaluate_chunk`);
+- "worlds": the world generator (`worlds.families`), one program per family name, obstacle count,
+  bounded overlap and motion, and batch size;
 - "batch": the figures' batched recorded rollout (`plotting`).
 """
 

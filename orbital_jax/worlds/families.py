@@ -38,6 +38,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from orbital_jax.core.traces import traced
 from orbital_jax.core.types import Motion, Params, World
 from orbital_jax.sim.motion import random_velocities
 from orbital_jax.sim.noise import NOISE_STREAM
@@ -273,6 +274,7 @@ def generate(seed: int, indices, family: str | Family = "paper", num_obstacles: 
 
 @jax.jit
 def _generate(seed, indices, ends, family: _Drawn) -> World:
+    traced("worlds")
     robot_radius, margin, target_radius = ends
     params = Params().replace(robot_radius=robot_radius, margin=margin, target_radius=target_radius)
     base = jax.random.key(seed)
