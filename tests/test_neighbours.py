@@ -54,7 +54,7 @@ def compared():
         tiers = {True: neighbours.Tiers((40, 24), (32, 16)), False: 24}
         runs = []
         for batch in _family_worlds(params):
-            kw = dict(chunk=len(batch.start), dtype=np.float64, progress=False, slots=128, min_slots=64)
+            kw = dict(chunk=len(batch.start), dtype=np.float64, progress=False, slots=128, min_slots=None)
             runs.append((survey.run(survey.slicer(batch), len(batch.start), configs, **kw),
                          survey.run(survey.slicer(batch), len(batch.start), configs, lists=tiers, **kw)))
         return runs
@@ -200,7 +200,8 @@ def test_lists_hold_at_every_horizon_with_and_without_stopping_on_collision(num_
     """Horizons inside, at and across a block's end, on one tier and on two (the inner rebuilt every 16
     periods, the outer every 32: 16 ends an inner interval, 45 crosses both; the last pose is judged on
     the last tier's view), a world that starts in its target, and runs
-    that stop at their first collision: the full pass's outcomes."""
+    that stop at their first collision, with the slots halved as the queue runs dry: the full pass's
+    outcomes."""
     with jax.enable_x64(True):
         far = [[40.0 + 2.0 * i, 5.0, 0.5] for i in range(26)]
         scenes = stack_worlds([make_world(s, t, near + far, num_slots=30) for s, t, near in (
@@ -209,7 +210,8 @@ def test_lists_hold_at_every_horizon_with_and_without_stopping_on_collision(num_
             ((0.0, 0.0), (30.0, 0.0), [[4.0, 2.2, 0.5], [7.0, -2.0, 0.5]]))])
         for stop in (False, True):
             configs = survey.make_configs(Params().replace(t_max=30.0, stop_on_collision=stop), MODES)
-            kw = dict(chunk=3, dtype=np.float64, progress=False, slots=4, min_slots=None, num_steps=num_steps)
+            # slots halved as the queue runs dry (4 → 2): the lists ride the narrowing too
+            kw = dict(chunk=3, dtype=np.float64, progress=False, slots=4, min_slots=2, num_steps=num_steps)
             full = survey.run(survey.slicer(scenes), 3, configs, **kw)
             for lists in kinds:
                 listed = survey.run(survey.slicer(scenes), 3, configs, lists={True: lists, False: lists}, **kw)

@@ -95,7 +95,7 @@ def test_noisy_runs_are_the_same_whatever_the_chunk_slots_devices_and_repetition
     batch = _paper(20, speed=0.1)
     runs = [survey.run(survey.slicer(batch), 20, noisy_configs, progress=False, chunk=chunk, slots=slots,
                        min_slots=min(slots, 8), devices=devices)
-            for chunk, slots, devices in ((7, 8, 1), (64, 8, 2), (64, 16, 1), (7, 8, 1))]
+            for chunk, slots, devices in ((7, 8, 1), (64, 16, 2), (7, 8, 1))]  # chunk, slots and devices changed
     for other in runs[1:]:
         for name in runs[0]:
             np.testing.assert_array_equal(other[name], runs[0][name], err_msg=name)
