@@ -27,6 +27,7 @@ from orbital_jax.campaign.runner import (
     Options,
     end_warnings,
     fingerprint,
+    load_parsed,
     make_plan,
     run_share,
 )
@@ -203,9 +204,14 @@ def _configure(args):
     if len(set(args.pairs)) < len(args.pairs):
         raise UsageError("--pair: a pair is given twice")
     base = Params()
+    raw_worlds = parsed = None
     if args.worlds_file:
-        overrides, raw_worlds = parse(read(args.worlds_file), source=args.worlds_file)
-        base = check_params(base.replace(**overrides), where=args.worlds_file)
+        if args.local_share:  # a --processes child: the worlds its parent checked and built
+            parsed = load_parsed(args.out)
+            file_params = parsed.overrides
+        else:
+            file_params, raw_worlds = parse(read(args.worlds_file), source=args.worlds_file)
+        base = check_params(base.replace(**file_params), where=args.worlds_file)
     overrides = _assignments(args.param, "--param")
     for key in overrides:
         setters = [m for m in modes if key in MODES.get(m, {})]
@@ -220,7 +226,7 @@ def _configure(args):
         base = check_params(base.replace(robot_radius=args.family_fixed["robot_radius"]), where="--family-param")
     if args.worlds_file:
         plan = make_plan(base, modes, sweep, [({}, None, None)], args.seed, worlds_file=args.worlds_file,
-                         raw_worlds=raw_worlds)
+                         raw_worlds=raw_worlds, file_params=file_params, parsed=parsed)
     else:
         plan = make_plan(base, modes, sweep, [(p, robot, _make_family(args, p)) for p, robot in points], args.seed,
                          num_worlds=args.worlds)

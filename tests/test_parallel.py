@@ -10,16 +10,23 @@ import os
 import subprocess
 import sys
 
+import jax
+import numpy as np
 import pytest
 
+from orbital_jax import Params
+from orbital_jax.campaign.checkpoint import FOLDER as CHECKPOINT_FOLDER
 from orbital_jax.campaign.parallel import free_port
+from orbital_jax.campaign.runner import load_parsed, make_plan, save_parsed
+from orbital_jax.worlds import families as worlds
+from orbital_jax.worlds.worldfile import dumps, parse, world_to_json
 
 RUN = ["--worlds", "24", "--param", "t_max=80", "--no-progress", "--chunk", "16"]
 
 
-def _survey(out, *flags, devices=4, timeout=240):
+def _survey(out, *flags, devices=4, run=RUN):
     env = dict(os.environ, XLA_FLAGS=f"--xla_force_host_platform_device_count={devices}")
-    return subprocess.Popen([sys.executable, "-m", "experiments.survey", "--out", str(out), *RUN, *flags],
+    return subprocess.Popen([sys.executable, "-m", "experiments.survey", "--out", str(out), *run, *flags],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
 
 
@@ -71,6 +78,46 @@ def test_local_processes_pinned_one_per_core_match_one_process(tmp_path, single)
     _finish(_survey(tmp_path / "pinned", "--processes", "2", devices=1))
     assert (tmp_path / "pinned" / "runs.csv").read_text() == single
     assert json.loads((tmp_path / "pinned" / "summary.json").read_text())["run"]["processes"] == 2
+
+
+def test_local_processes_take_a_world_file_as_their_parent_built_it(tmp_path):
+    """A world file is read and checked by the parent alone: its --processes children take the batches it
+    built (`campaign.save_parsed`, beside the checkpoint), and the runs are one process's, row for row."""
+    if len(os.sched_getaffinity(0)) < 2:
+        pytest.skip("needs two cores")
+    batch = jax.tree.map(np.asarray, worlds.generate(3, np.arange(24)))
+    entries = [world_to_json(jax.tree.map(lambda a: a[w], batch), id=w) for w in range(24)]
+    path = tmp_path / "worlds.json"
+    path.write_text(dumps(Params(), entries))
+    flags = ["--worlds-file", str(path), *RUN[2:]]
+    _finish(_survey(tmp_path / "one", *flags, "--processes", "1", devices=1, run=()))
+    _finish(_survey(tmp_path / "two", *flags, "--processes", "2", devices=1, run=()))
+    assert (tmp_path / "two" / "runs.csv").read_text() == (tmp_path / "one" / "runs.csv").read_text()
+
+
+def test_the_parsed_worlds_a_parent_saves_are_its_plans_bit_for_bit(tmp_path):
+    """`save_parsed` then `load_parsed`: the file's params, ids, digest and every group's batch (moving
+    obstacles too) as the parent's plan holds them."""
+    batch = jax.tree.map(np.asarray, worlds.generate(1, np.arange(5), worlds.make_family("paper", obstacle_speed=0.1)))
+    entries = [world_to_json(jax.tree.map(lambda a: a[w], batch), id=10 + w) for w in range(5)]
+    text = dumps(Params(margin=0.4), entries)
+    (tmp_path / "w.json").write_text(text)
+    file_params, raw = parse(text)
+    base = Params().replace(**file_params)
+    plan = make_plan(base, ["orbital", "reactive"], {"robot_radius": [0.2, 0.3]}, [({}, None, None)], 0,
+                     worlds_file=str(tmp_path / "w.json"), raw_worlds=raw, file_params=file_params)
+    folder = tmp_path / "out" / CHECKPOINT_FOLDER
+    folder.mkdir(parents=True)
+    save_parsed(plan, str(folder))
+    parsed = load_parsed(str(tmp_path / "out"))
+    assert parsed.overrides == file_params and parsed.digest == plan.worlds_file_hash
+    np.testing.assert_array_equal(parsed.ids, plan.world_ids)
+    assert len(parsed.batches) == len(plan.groups) == 2  # a world group per robot radius
+    for g, stored in enumerate(parsed.batches):
+        built = plan.world_chunk(np.arange(5), g)
+        assert jax.tree.structure(stored) == jax.tree.structure(built)
+        for a, b in zip(jax.tree.leaves(stored), jax.tree.leaves(built)):
+            assert a.dtype == b.dtype and a.tobytes() == b.tobytes()
 
 
 @pytest.mark.parametrize("layout", ["distributed", "local"])

@@ -13,13 +13,16 @@ import pytest
 from experiments import survey as cli
 from orbital_jax import Params, init_state, num_steps_for, rollout, step
 from orbital_jax.core import traces
-from orbital_jax.core.types import OUTCOME_NAMES
+from orbital_jax.core.types import OUTCOME_NAMES, stack_worlds
 from orbital_jax.outputs import comparison, runs_table
 from orbital_jax.sim.metrics import outcome
 from orbital_jax.sim.noise import Noise
 from orbital_jax.survey import engine as survey
 from orbital_jax.worlds import families as worlds
 from orbital_jax.worlds.worldfile import (
+    WorldFileError,
+    build,
+    build_batch,
     dumps,
     iter_dumps,
     params_to_json,
@@ -328,6 +331,58 @@ BAD_WORLDS = {
     "with an id": ({"id": 7, "start": [11, 11], "target": [25, 25], "obstacles": [[18, 18, -0.5]]},
                    "world 1 (id 7): field 'obstacles[0]': radius must be > 0"),
 }
+
+
+# Valid worlds of every form a file may hold: no obstacles, given heading and target radius, moving rows
+# beside standing ones, bounds, a noise key, zero velocities, a meta object.
+VARIED_WORLDS = [
+    {"start": [0, 0], "target": [10, 10], "obstacles": []},
+    {"id": 7, "start": [0.5, 0], "target": [10, 9], "heading": 0.3, "target_radius": 0.5,
+     "obstacles": [[5, 5, 1], [3, 7, 0.5, 0.1, 0], [8, 2, 0.4]], "bounds": [0, 0, 20, 20], "noise_key": [1, 2**32 - 1]},
+    {"id": 12, "start": [0, 0], "target": [10, 10], "obstacles": [[5, 5, 1, 0, 0]], "meta": {"why": "x"}},
+    {"start": [1.25, 1], "target": [2, 2.5], "obstacles": [[5, 5, 1], [6.5, 2, 0.3]]},
+]
+# Changes to VARIED_WORLDS[1], each of which the file's checks refuse (as (field, value); None: removed).
+MALFORMED = [("start", [0.5]), ("start", [True, 0]), ("start", ["0.5", 0]), ("start", [float("nan"), 0]),
+             ("target", None), ("heading", "north"), ("heading", float("inf")), ("target_radius", 0),
+             ("target_radius", False), ("obstacles", {}), ("obstacles", [[5, 5]]), ("obstacles", [[5, 5, 1, 0]]),
+             ("obstacles", [[5, 5, -1]]), ("obstacles", [[5, 5, None]]), ("obstacles", [[5, 5, True]]),
+             ("obstacles", [[0.5, 0.2, 0.3]]), ("obstacles", [[10, 9.5, 0.1]]), ("obstacles", [[30, 5, 1, 0.1, 0]]),
+             ("obstacles", [[5, 5, 1]]), ("bounds", [0, 0, 20]), ("bounds", [20, 0, 0, 20]),
+             ("noise_key", [1, 2**32]), ("noise_key", [1, True]), ("id", -1), ("id", 12), ("colour", "red")]
+
+
+@pytest.mark.parametrize("robot_radius", [0.2, 0.8])
+def test_the_vectorised_world_file_build_is_the_plain_one_bit_for_bit(robot_radius):
+    """`build_batch` (NumPy over every obstacle at once) against `stack_worlds(build(...))` (world by world):
+    the same batch, leaf for leaf and bit for bit, on worlds of every form and on family worlds."""
+    params = Params(robot_radius=robot_radius)
+    family = jax.tree.map(np.asarray, worlds.generate(0, np.arange(40), "paper", 25, params))
+    written = [world_to_json(jax.tree.map(lambda a: a[w], family), id=w) for w in range(40)]
+    for raw in (VARIED_WORLDS, written, written[:3] + VARIED_WORLDS[3:]):
+        fast, plain = build_batch(raw, params, seed=5), stack_worlds(build(raw, params, seed=5))
+        assert jax.tree.structure(fast) == jax.tree.structure(plain)
+        for a, b in zip(jax.tree.leaves(fast), jax.tree.leaves(plain)):
+            assert a.dtype == b.dtype and a.shape == b.shape and a.tobytes() == b.tobytes()
+
+
+@pytest.mark.parametrize("field, value", MALFORMED, ids=[f"{f}={v}" for f, v in MALFORMED])
+def test_a_malformed_world_file_gets_the_plain_builds_error(field, value):
+    """Whatever the vectorised checks meet that the file format forbids, the error is the one the
+    world-by-world build gives (the first, naming the world and the field)."""
+    broken = dict(VARIED_WORLDS[1])
+    if value is None:
+        broken.pop(field)
+    else:
+        broken[field] = value
+    if field == "bounds" and value is not None:  # bounds are refused without a moving obstacle too
+        broken["obstacles"] = VARIED_WORLDS[1]["obstacles"]
+    raw = VARIED_WORLDS[:1] + [broken] + VARIED_WORLDS[2:]
+    with pytest.raises(WorldFileError) as plain:
+        build(raw, Params(), 0)
+    with pytest.raises(WorldFileError) as fast:
+        build_batch(raw, Params(), 0)
+    assert str(fast.value) == str(plain.value)
 
 
 def _rejected(tmp_path, capsys, argv, expect):

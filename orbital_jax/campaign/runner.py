@@ -10,11 +10,12 @@ from __future__ import annotations
 
 import dataclasses
 import hashlib
+import json
 import math
 import os
 import sys
 import time
-from typing import Callable, Sequence
+from typing import Callable, NamedTuple, Sequence
 
 import jax
 import numpy as np
@@ -22,10 +23,11 @@ from jax.experimental import multihost_utils
 from tqdm.auto import tqdm
 
 from orbital_jax.campaign import compile_cache
+from orbital_jax.campaign.checkpoint import FOLDER as CHECKPOINT_FOLDER
 from orbital_jax.campaign.checkpoint import Checkpoint
 from orbital_jax.campaign.parallel import world_share
 from orbital_jax.core import tree
-from orbital_jax.core.types import Params, World, stack_worlds
+from orbital_jax.core.types import Motion, Params, World, stack_worlds
 from orbital_jax.oracle.batch import compile_in_background, shortest_paths
 from orbital_jax.outputs.failures import failure_entries
 from orbital_jax.outputs.runs_table import config_rows, write_atomic
@@ -37,7 +39,7 @@ from orbital_jax.worlds import families as worlds
 from orbital_jax.worlds import scenarios
 from orbital_jax.worlds.families import FAMILY_PARAMS
 from orbital_jax.worlds.worldfile import (
-    build,
+    build_batch,
     check_params,
     ends_in_influence,
     params_to_json,
@@ -77,6 +79,7 @@ class Plan:
     worlds_file: str | None = None  # its path, or None for random worlds
     worlds_file_hash: str | None = None  # sha256 of its bytes
     moving: bool = False  # some obstacles move
+    file_params: dict = dataclasses.field(default_factory=dict)  # the world file's own params (in `base`)
 
     @property
     def num_worlds(self) -> int:
@@ -99,11 +102,14 @@ class Plan:
 
 
 def make_plan(base: Params, modes: Sequence[str], sweep: dict, points: Sequence[tuple], seed: int,
-              num_worlds: int = 0, worlds_file: str | None = None, raw_worlds: list | None = None) -> Plan:
+              num_worlds: int = 0, worlds_file: str | None = None, raw_worlds: list | None = None,
+              file_params: dict | None = None, parsed: Parsed | None = None) -> Plan:
     """The plan of every mode × `sweep` grid at every family point. `points`: (the point's swept family
     values, the robot radius it sets or None, its worlds.Family); the worlds are `num_worlds` random ones
     of each point's family, or the `raw_worlds` parsed from `worlds_file` (its params already in `base`;
-    points then [({}, None, None)]), each group's built with its own params and checked before any work."""
+    points then [({}, None, None)]; `file_params` its own params), each group's built with its own params
+    and checked before any work (or, in a --processes child, the worlds its parent `parsed`:
+    `load_parsed`)."""
 
     configs, groups, families = [], [], []
     for point, robot, family in points:  # every family point: its modes × sweep grid, on its own worlds
@@ -120,10 +126,13 @@ def make_plan(base: Params, modes: Sequence[str], sweep: dict, points: Sequence[
         check_params(config.params, where=config.name)
     digest = None
     if worlds_file:
-        with open(worlds_file, "rb") as handle:
-            digest = hashlib.sha256(handle.read()).hexdigest()
-        ids = world_ids(raw_worlds)
-        batches = [stack_worlds(build(raw_worlds, configs[g[0]].params, seed)) for g in groups]
+        if parsed is None:
+            with open(worlds_file, "rb") as handle:
+                digest = hashlib.sha256(handle.read()).hexdigest()
+            ids = world_ids(raw_worlds)
+            batches = [build_batch(raw_worlds, configs[g[0]].params, seed) for g in groups]
+        else:
+            ids, batches, digest = parsed.ids, parsed.batches, parsed.digest
         moving = any(b.motion is not None for b in batches)
 
         def world_chunk(indices, g):
@@ -138,7 +147,49 @@ def make_plan(base: Params, modes: Sequence[str], sweep: dict, points: Sequence[
             return tree.pad_slots(batch, slots)
 
     return Plan(base, configs, groups, ids, world_chunk, horizon(configs), families, seed, worlds_file, digest,
-                moving)
+                moving, dict(file_params or {}))
+
+
+class Parsed(NamedTuple):
+    """A world file as a survey's parent parsed and built it, for its --processes children
+    (`save_parsed`, `load_parsed`): the file's params overrides, its world ids, each world group's batch,
+    and the sha256 of its bytes."""
+
+    overrides: dict
+    ids: np.ndarray
+    batches: list
+    digest: str
+
+
+PARSED = "worlds.npz"  # in the checkpoint's folder
+
+
+def save_parsed(plan: Plan, folder: str) -> None:
+    """`plan`'s world file as its parent parsed it (`Parsed`), into the checkpoint's `folder`."""
+    arrays = {"overrides": np.array(json.dumps(plan.file_params)), "ids": plan.world_ids,
+              "digest": np.array(plan.worlds_file_hash)}
+    for g in range(len(plan.groups)):
+        batch = plan.world_chunk(np.arange(plan.num_worlds), g)
+        motion = {} if batch.motion is None else {"velocity": batch.motion.velocity, "bounds": batch.motion.bounds}
+        arrays |= {f"{g}.{name}": np.asarray(value) for name, value in
+                   [*((f, getattr(batch, f)) for f in WORLD_ARRAYS), *((f"motion.{f}", v) for f, v in motion.items())]}
+    with open(os.path.join(folder, PARSED), "wb") as handle:
+        np.savez(handle, **arrays)
+
+
+WORLD_ARRAYS = ("start", "heading", "target", "target_radius", "obstacles", "valid", "key")
+
+
+def load_parsed(out: str) -> Parsed:
+    """What the parent of a --processes child saved (`save_parsed`) in the checkpoint under `out`."""
+    with np.load(os.path.join(out, CHECKPOINT_FOLDER, PARSED)) as stored:
+        batches = []
+        while f"{len(batches)}.start" in stored.files:
+            g = len(batches)
+            motion = Motion(stored[f"{g}.motion.velocity"], stored[f"{g}.motion.bounds"]) \
+                if f"{g}.motion.velocity" in stored.files else None
+            batches.append(World(*(stored[f"{g}.{f}"] for f in WORLD_ARRAYS), motion=motion))
+        return Parsed(json.loads(str(stored["overrides"])), stored["ids"], batches, str(stored["digest"]))
 
 
 ORACLE_NOTICE = 100  # obstacles above which `end_warnings` says what the oracle costs
@@ -325,6 +376,8 @@ def run_plan(plan: Plan, options: Options, out: str, resume: bool = False, local
         count, start = local
         checkpoint = Checkpoint(out, fingerprint(plan, options, count))
         checkpoint.start(resume)
+        if plan.worlds_file:  # the children take the worlds checked and built here, not the file
+            save_parsed(plan, checkpoint.folder)
         mark("checkpoint started")
         status = start()
         mark("local processes ended")

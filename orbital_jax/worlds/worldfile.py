@@ -14,6 +14,7 @@ and the field.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from typing import Any, Iterable, Iterator, Sequence
@@ -24,6 +25,7 @@ import numpy as np
 from orbital_jax.core.types import (
     FLAG_NAMES,
     PARAM_NAMES,
+    Motion,
     Params,
     World,
     make_world,
@@ -200,6 +202,94 @@ def build(raw_worlds: list, params: Params, seed: int = 0) -> list[World]:
     ids = world_ids(raw_worlds)
     keys = world_key(seed, ids)
     return [_world(w, i, int(ids[i]), params, keys[i]) for i, w in enumerate(raw_worlds)]
+
+
+def build_batch(raw_worlds: list, params: Params, seed: int = 0) -> World:
+    """`stack_worlds(build(raw_worlds, params, seed))`, bit for bit, checked and built vectorised: NumPy
+    over every obstacle of every world at once, Python per world only for its few scalar fields (a
+    16 000-world file of 25 obstacles each in about a tenth of the time). A file the vectorised checks
+    find anything wrong with goes through `build`, which raises its first error as it always has."""
+    try:
+        batch = _batch(raw_worlds, params, seed)
+    except (WorldFileError, TypeError, ValueError, OverflowError, KeyError):
+        batch = None
+    return stack_worlds(build(raw_worlds, params, seed)) if batch is None else batch
+
+
+def _batch(raw_worlds: list, params: Params, seed: int) -> World | None:
+    """`build_batch`'s vectorised path: the batch, or None (or an exception) wherever `build` might
+    raise, so that only a file `build` accepts is built here."""
+    ids = world_ids(raw_worlds)
+    if set(map(type, raw_worlds)) != {dict} or any(not WORLD_FIELDS >= w.keys() for w in raw_worlds):
+        return None
+    count = len(raw_worlds)
+    start, target = (_numbers([w[field] for w in raw_worlds], (2,)) for field in ("start", "target"))
+    tables = [w["obstacles"] for w in raw_worlds]
+    if set(map(type, tables)) != {list}:
+        return None
+    counts = np.fromiter(map(len, tables), np.int64, count)
+    rows = list(itertools.chain.from_iterable(tables))
+    width = np.fromiter(map(len, rows), np.int64, len(rows)) if set(map(type, rows)) <= {list} else None
+    if width is None or not {3, 5} >= set(width.tolist()):
+        return None
+    table = np.zeros((len(rows), 5))
+    for n in (3, 5):  # rows of each length at once
+        at = np.flatnonzero(width == n)
+        if len(at):
+            table[at, :n] = _numbers(rows if len(at) == len(rows) else [rows[i] for i in at], (n,))
+    world_of = np.repeat(np.arange(count), counts)
+    centre, r, velocity = table[:, :2], table[:, 2], table[:, 3:]
+    reach = float(params.robot_radius) + r
+    finite = np.all(np.isfinite(table)) and np.all(np.isfinite(start)) and np.all(np.isfinite(target))
+    if not (finite and np.all(r > 0) and _clear(start[world_of], centre, reach) and _clear(target[world_of], centre, reach)):
+        return None
+    moving_world = np.zeros(count, bool)
+    np.logical_or.at(moving_world, world_of, width == 5)
+    bounds = np.tile([-math.inf, -math.inf, math.inf, math.inf], (count, 1))
+    keys = world_key(seed, ids)
+    heading, target_radius = np.empty(count), np.full(count, float(params.target_radius))
+    for i, w in enumerate(raw_worlds):  # the few scalar fields, world by world (`_world`'s checks)
+        value = w.get("heading")
+        heading[i] = (math.atan2(target[i, 1] - start[i, 1], target[i, 0] - start[i, 0]) if value is None
+                      else _number(value, ""))
+        if w.get("target_radius") is not None:
+            target_radius[i] = _number(w["target_radius"], "")
+            if target_radius[i] <= 0:
+                return None
+        if "bounds" in w:
+            if not moving_world[i]:
+                return None
+            bounds[i] = _bounds(w["bounds"], "")
+        if "noise_key" in w:
+            keys[i] = _noise_key(w["noise_key"], "")
+    inside = np.all((bounds[world_of, :2] <= centre) & (centre <= bounds[world_of, 2:]), axis=1)
+    if np.any(np.any(velocity != 0, axis=1) & ~inside):  # a moving centre starts outside its bounds
+        return None
+    slots = max(int(counts.max()), 1)
+    column = np.arange(len(rows)) - np.repeat(np.cumsum(counts) - counts, counts)  # each row's slot
+    obstacles, velocities = np.zeros((count, slots, 3)), np.zeros((count, slots, 2))
+    obstacles[world_of, column], velocities[world_of, column] = table[:, :3], velocity
+    valid = np.arange(slots) < counts[:, None]
+    motion = Motion(velocities, bounds) if moving_world.any() else None
+    return World(start, heading, target, target_radius, obstacles, valid, keys.astype(np.uint32), motion)
+
+
+def _numbers(rows: list, shape: tuple) -> np.ndarray:
+    """`rows` (lists of JSON numbers, each of `shape`) as one float64 array (len(rows),) + shape, read in
+    one pass; a row of another length, or a value not an int or a float (a bool, a string, null), raises."""
+    values = list(itertools.chain.from_iterable(rows))
+    if len(values) != len(rows) * math.prod(shape) or not {int, float} >= set(map(type, values)):
+        raise WorldFileError("not numbers")
+    return np.fromiter(values, np.float64, len(values)).reshape((len(rows),) + shape)
+
+
+def _clear(ends: np.ndarray, centres: np.ndarray, reach: np.ndarray) -> bool:
+    """Whether every end lies at least `reach` from its centre, as `_world` tests it (math.dist): the
+    distances within round-off of `reach` are measured again by math.dist itself."""
+    distance = np.hypot(*(ends - centres).T)
+    near = np.abs(distance - reach) <= 1e-9 * (1.0 + reach)
+    return bool(np.all((distance >= reach) | near)
+                and all(math.dist(ends[j], centres[j]) >= reach[j] for j in np.flatnonzero(near)))
 
 
 def loads(text: str, base: Params = Params(), source: str = "world file", seed: int = 0) -> tuple[Params, list[World]]:
