@@ -378,6 +378,12 @@ def test_a_malformed_world_file_gets_the_plain_builds_error(field, value):
     if field == "bounds" and value is not None:  # bounds are refused without a moving obstacle too
         broken["obstacles"] = VARIED_WORLDS[1]["obstacles"]
     raw = VARIED_WORLDS[:1] + [broken] + VARIED_WORLDS[2:]
+    _same_error(raw)
+    # two worlds whose faults would cancel in a count over every value: a start of 3 numbers, one of 1
+    _same_error([VARIED_WORLDS[0] | {"start": [0, 0, 0.5]}, VARIED_WORLDS[3] | {"start": [1]}])
+
+
+def _same_error(raw):
     with pytest.raises(WorldFileError) as plain:
         build(raw, Params(), 0)
     with pytest.raises(WorldFileError) as fast:

@@ -223,7 +223,7 @@ def _batch(raw_worlds: list, params: Params, seed: int) -> World | None:
     if set(map(type, raw_worlds)) != {dict} or any(not WORLD_FIELDS >= w.keys() for w in raw_worlds):
         return None
     count = len(raw_worlds)
-    start, target = (_numbers([w[field] for w in raw_worlds], (2,)) for field in ("start", "target"))
+    start, target = (_numbers([w[field] for w in raw_worlds], 2) for field in ("start", "target"))
     tables = [w["obstacles"] for w in raw_worlds]
     if set(map(type, tables)) != {list}:
         return None
@@ -236,7 +236,7 @@ def _batch(raw_worlds: list, params: Params, seed: int) -> World | None:
     for n in (3, 5):  # rows of each length at once
         at = np.flatnonzero(width == n)
         if len(at):
-            table[at, :n] = _numbers(rows if len(at) == len(rows) else [rows[i] for i in at], (n,))
+            table[at, :n] = _numbers(rows if len(at) == len(rows) else [rows[i] for i in at], n)
     world_of = np.repeat(np.arange(count), counts)
     centre, r, velocity = table[:, :2], table[:, 2], table[:, 3:]
     reach = float(params.robot_radius) + r
@@ -274,13 +274,13 @@ def _batch(raw_worlds: list, params: Params, seed: int) -> World | None:
     return World(start, heading, target, target_radius, obstacles, valid, keys.astype(np.uint32), motion)
 
 
-def _numbers(rows: list, shape: tuple) -> np.ndarray:
-    """`rows` (lists of JSON numbers, each of `shape`) as one float64 array (len(rows),) + shape, read in
-    one pass; a row of another length, or a value not an int or a float (a bool, a string, null), raises."""
+def _numbers(rows: list, n: int) -> np.ndarray:
+    """`rows` (lists of n JSON numbers each) as one float64 array (len(rows), n), read in one pass; a row
+    not a list of n, or a value not an int or a float (a bool, a string, null), raises."""
     values = list(itertools.chain.from_iterable(rows))
-    if len(values) != len(rows) * math.prod(shape) or not {int, float} >= set(map(type, values)):
+    if not (set(map(type, rows)) <= {list} and set(map(len, rows)) <= {n} and {int, float} >= set(map(type, values))):
         raise WorldFileError("not numbers")
-    return np.fromiter(values, np.float64, len(values)).reshape((len(rows),) + shape)
+    return np.fromiter(values, np.float64, len(values)).reshape(len(rows), n)
 
 
 def _clear(ends: np.ndarray, centres: np.ndarray, reach: np.ndarray) -> bool:
