@@ -274,7 +274,6 @@ def _header(worlds: World) -> World:
 
 
 @functools.lru_cache(maxsize=None)
-@functools.lru_cache(maxsize=64)
 def _sharded_chunk(devices: int, slots: int, min_slots: int, planner, noise, lists=None):
     """`evaluate_chunk` on `devices` devices at once: the chunk's worlds are split into one queue per
     device along a 1-D mesh (`shard_map`), each device running its own loop with no communication."""
@@ -305,7 +304,7 @@ def _by_config(column, configs: int, worlds: int) -> np.ndarray:
     return np.array(np.moveaxis(np.asarray(column), 0, 1).reshape(configs, -1)[:, :worlds])
 
 
-@functools.lru_cache(maxsize=64)
+@functools.lru_cache(maxsize=16)
 def _compiled(function, structure, leaves: tuple):
     """`function` (a `_sharded_chunk`) compiled, or loaded from JAX's persistent cache, for arguments of
     tree `structure` whose leaves have the (shape, dtype) of `leaves`: once per process, so that the

@@ -139,7 +139,7 @@ class _Drawn:
         numbers = (f.r_min, f.r_max, f.max_overlap, f.obstacle_speed, LOW + f.size, f.target[0])
         return _Drawn(f.name, f.slots, f.max_overlap != math.inf, f.obstacle_speed > 0, *map(np.float32, numbers))
 
-    start = Family.start
+    start = Family.start  # LOW + 1 on both axes, whatever the size
 
     @property
     def target(self):
