@@ -43,7 +43,8 @@ def main() -> int:
     path = os.path.join(FOLDER, "worlds.json")
     write_atomic(path, dumps(Params(), regression_worlds()))
     with tempfile.TemporaryDirectory() as tmp:
-        status = survey.main(["--worlds-file", path, "--out", tmp, "--no-progress", "--chunk", "128"])
+        # the outcomes only (the oracle's columns are not part of the set)
+        status = survey.main(["--worlds-file", path, "--out", tmp, "--no-progress", "--no-oracle", "--chunk", "128"])
         shutil.copy(os.path.join(tmp, "runs.csv"), os.path.join(FOLDER, "expected.csv"))
     return status
 
