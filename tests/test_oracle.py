@@ -364,3 +364,55 @@ def test_the_lazy_search_agrees_on_degenerate_geometry():
         kinds.add("impassable" if math.isinf(expected) else "straight" if expected == np.linalg.norm(target - start)
                   else "around")
     assert kinds == {"impassable", "straight", "around"}
+
+
+def _search_args(batch, radii):
+    return (np.ascontiguousarray(batch.start, np.float64), np.ascontiguousarray(batch.target, np.float64),
+            np.ascontiguousarray(batch.obstacles, np.float64), np.ascontiguousarray(batch.valid),
+            np.asarray(radii, np.float64))
+
+
+def test_the_interpreted_search_is_the_compiled_one_bit_for_bit():
+    """`search.interpreted()` (the same functions run by Python, what a small survey uses before Numba has
+    compiled them) gives the compiled search's lengths bit for bit: every family with robot radii from 0.1
+    to 1.6 m, and small scenes of coincident, touching and zero-radius discs."""
+    from orbital_jax.oracle import search
+
+    rng = np.random.default_rng(5)
+    batches = [worlds.generate(2, np.arange(30), family) for family in ("paper", "sparse", "dense", "u-trap")]
+    scenes = []
+    for _ in range(150):
+        k = int(rng.integers(1, 10))
+        centres, radii = rng.uniform(0, 10, (k, 2)), rng.uniform(0, 2.5, k) * (rng.random(k) > 0.1)
+        if k > 2:
+            centres[1] = centres[0]
+        scenes.append(make_world(rng.uniform(-1, 11, 2), rng.uniform(-1, 11, 2),
+                                 np.concatenate([centres, radii[:, None]], axis=1), num_slots=10))
+    batches.append(stack_worlds(scenes))
+    interpreted = search.interpreted()
+    for batch in batches:
+        args = _search_args(batch, rng.uniform(0.1, 1.6, len(batch.start)))
+        with np.errstate(all="ignore"):
+            plain = interpreted(*args)
+        compiled = search.lengths(*args)
+        assert plain.tobytes() == compiled.tobytes()
+        assert np.isfinite(compiled).any()
+
+
+def test_a_small_batch_waits_for_no_compile_and_a_large_one_uses_it(monkeypatch):
+    """`shortest_paths` while Numba's search is not compiled: a batch of at most INTERPRETED_WORK worlds ×
+    slots is searched by the interpreter (the compiled search is never called), a larger one by Numba."""
+    from orbital_jax.oracle import batch as oracle_batch
+    from orbital_jax.oracle import search
+
+    small = worlds.generate(6, np.arange(oracle_batch.INTERPRETED_WORK // 25), "paper")
+    expected = shortest_paths(small, 0.8)
+    search.interpreted()  # built (once) from the module's own functions, before they are replaced here
+    called = []
+    monkeypatch.setattr(search, "is_compiled", lambda args: False)
+    monkeypatch.setattr(search, "lengths", lambda *args: called.append(len(args[0])) or np.zeros(len(args[0])))
+    got = shortest_paths(small, 0.8)
+    assert called == [] and got[1].tobytes() == expected[1].tobytes()
+    large = worlds.generate(6, np.arange(oracle_batch.INTERPRETED_WORK // 25 + 1), "paper")
+    shortest_paths(large, 0.8)
+    assert called == [len(large.start)]

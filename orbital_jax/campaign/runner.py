@@ -28,7 +28,7 @@ from orbital_jax.campaign.checkpoint import Checkpoint
 from orbital_jax.campaign.parallel import world_share
 from orbital_jax.core import tree
 from orbital_jax.core.types import Motion, Params, World, stack_worlds
-from orbital_jax.oracle.batch import compile_in_background, shortest_paths
+from orbital_jax.oracle.batch import INTERPRETED_WORK, compile_in_background, shortest_paths
 from orbital_jax.outputs.failures import failure_entries
 from orbital_jax.outputs.runs_table import config_rows, write_atomic
 from orbital_jax.survey.engine import REFILL_EVERY, empty_results, run, slicer
@@ -84,6 +84,12 @@ class Plan:
     @property
     def num_worlds(self) -> int:
         return len(self.world_ids)
+
+    def obstacle_slots(self) -> int:
+        """The obstacle slots of the plan's worlds (its families' widest, or its world file's)."""
+        if self.families[0] is not None:
+            return max(f.slots for f in self.families)
+        return int(self.world_chunk(np.arange(1), 0).valid.shape[-1])
 
     def group_params(self, g: int) -> Params:
         return self.configs[self.groups[g][0]].params
@@ -267,7 +273,8 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
     saved there as they finish. The results in configuration order, (configs, worlds of the blocks)."""
     width = sum(len(block) for block in blocks)
     oracle_compile = None
-    if options.oracle:  # compiled (or loaded) beside the first chunk's programs
+    # compiled (or loaded) beside the first chunk's programs, unless the interpreter takes the whole search
+    if options.oracle and width * len(plan.groups) * plan.obstacle_slots() > INTERPRETED_WORK:
         oracle_compile = compile_in_background()
     table, resumed, chunks, computed = {}, 0, 0, 0
     bar = tqdm(total=width * len(plan.groups), unit="world", disable=not progress, desc="survey")
@@ -298,7 +305,7 @@ def _run_groups(plan: Plan, blocks: Sequence[np.ndarray], options: Options, prog
                         how = "loaded from the cache" if compile_cache.loaded() > hits else "compiled"
                         say(progress, f"programs {how}; the first chunk ran in {time.perf_counter() - began:.1f} s")
                     if options.oracle:
-                        if oracle_compile.is_alive():
+                        if oracle_compile is not None and oracle_compile.is_alive():
                             say(progress, "waiting for the shortest-path oracle's search to compile (a first run "
                                           "compiles it, later runs load it)…")
                             oracle_compile.join()

@@ -10,6 +10,8 @@ import numpy as np
 
 from orbital_jax.core.types import World
 
+_ROOM = np.zeros(2, np.int64)  # the type of `search.lengths_in_room`'s room argument
+
 
 def compile_in_background() -> threading.Thread:
     """Compile the batch search (or load it from Numba's cache) in a thread: a survey starts it before its
@@ -29,13 +31,19 @@ def compile_in_background() -> threading.Thread:
     return thread
 
 
+# The largest search (worlds × obstacle slots) the Python interpreter takes on (`search.interpreted`) while
+# Numba has not compiled the search: 64 worlds of 25 obstacles, under half a second, where the compile
+# takes about 9 s of one core (docs/speed.md).
+INTERPRETED_WORK = 64 * 25
+
+
 def shortest_paths(worlds: World, robot_radius: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """`passable` (B,) bool and `length` (B,) float64 [m] of the shortest path of the robot's centre from
     start to target, among the valid obstacles inflated by `robot_radius` (a scalar, or one per world);
-    `length` is inf where not passable. A single (unbatched) world gives 0-d arrays."""
-    from orbital_jax.oracle.search import (
-        lengths,  # deferred: Numba, imported only where the oracle runs
-    )
+    `length` is inf where not passable. A single (unbatched) world gives 0-d arrays. A batch of at most
+    INTERPRETED_WORK worlds × slots is searched by the interpreter while Numba's search is not compiled
+    (the same lengths bit for bit), so a small survey on a fresh machine does not wait for the compile."""
+    from orbital_jax.oracle import search  # deferred: Numba, imported only where the oracle runs
 
     start = np.asarray(worlds.start, np.float64)
     single = start.ndim == 1
@@ -45,7 +53,16 @@ def shortest_paths(worlds: World, robot_radius: float | np.ndarray) -> tuple[np.
     obstacles = np.ascontiguousarray(np.asarray(worlds.obstacles, np.float64).reshape(batch, -1, 3))
     valid = np.ascontiguousarray(np.asarray(worlds.valid, bool).reshape(batch, -1))
     radius = np.ascontiguousarray(np.broadcast_to(np.asarray(robot_radius, np.float64), (batch,)))
-    length = lengths(start, target, obstacles, valid, radius)
+    args = start, target, obstacles, valid, radius
+    length = None
+    if obstacles.shape[0] * obstacles.shape[1] <= INTERPRETED_WORK and not search.is_compiled((*args, _ROOM)):
+        try:
+            with np.errstate(all="ignore"):
+                length = search.interpreted()(*args)
+        except (ArithmeticError, ValueError):  # where Numba's numpy error model gives inf or nan
+            length = None
+    if length is None:
+        length = search.lengths(*args)
     passable = np.isfinite(length)
     if single:
         return passable[0], length[0]

@@ -26,7 +26,9 @@ Every length agrees with `oracle.shortest_path` to round-off (tests/test_oracle.
 
 from __future__ import annotations
 
+import functools
 import math
+import types
 
 import numba as nb
 import numpy as np
@@ -287,10 +289,11 @@ def _order(i, tx, ty, cx, cy, rad, beyond, order, bound):
         if j == i:
             continue
         if j < 0:
-            key = math.sqrt(max((tx - cx[i]) ** 2 + (ty - cy[i]) ** 2 - rad[i] * rad[i], 0.0))
+            ux, uy = tx - cx[i], ty - cy[i]  # products, not ** 2: the interpreter's pow may round otherwise
+            key = math.sqrt(max(ux * ux + uy * uy - rad[i] * rad[i], 0.0))
         else:
-            d2 = (cx[j] - cx[i]) ** 2 + (cy[j] - cy[i]) ** 2
-            key = math.sqrt(max(d2 - (rad[i] + rad[j]) ** 2, 0.0)) + beyond[j]
+            ux, uy, both = cx[j] - cx[i], cy[j] - cy[i], rad[i] + rad[j]
+            key = math.sqrt(max(ux * ux + uy * uy - both * both, 0.0)) + beyond[j]
         order[a], bound[a] = j, key
         a += 1
     if k > INSERTION_SORT_MAX:  # through a binary heap, A*'s own (Numba's np.argsort compiled for seconds)
@@ -406,7 +409,8 @@ def lengths_in_room(start, target, obstacles, valid, radius, room):
         dx, dy, dr = kx[:k], ky[:k], kr[:k]
         reach2 = np.empty(k)
         for m in range(k):
-            reach2[m] = max(dr[m] - tol, 0.0) ** 2
+            reach = max(dr[m] - tol, 0.0)
+            reach2[m] = reach * reach
         if not _blocked(sx, sy, tx, ty, dx, dy, reach2):
             out[w] = _dist(sx, sy, tx, ty)
             continue
@@ -438,3 +442,28 @@ def lengths_in_room(start, target, obstacles, valid, radius, room):
                 room[1] *= 2
                 state_f, state_i = _wider(state_f, room[1]), _wider(state_i, room[1])
     return out
+
+
+def is_compiled(args) -> bool:
+    """Whether `lengths_in_room` for arguments of the types of `args` is compiled in this process or in
+    Numba's cache beside this module (calling it then costs a load, not a compile)."""
+    signature = tuple(nb.typeof(a) for a in args)
+    dispatcher = lengths_in_room
+    if signature in dispatcher.overloads:
+        return True
+    return dispatcher._cache.load_overload(signature, dispatcher.targetctx) is not None  # Dispatcher.compile's test
+
+
+@functools.cache
+def interpreted():
+    """`lengths` run by the Python interpreter: this module's functions as the Python they are compiled from,
+    calling each other. The same lengths bit for bit (the same IEEE operations in the same order: Numba
+    neither reorders nor fuses them without fastmath, and calls the C library's atan2 and acos as Python's
+    math does; tests/test_oracle.py holds them to it), at 2–7 ms per 25-obstacle world, without the seconds
+    Numba takes to compile the search. It raises where Numba's numpy error model gives inf or nan."""
+    namespace = dict(globals())
+    for name, value in globals().items():
+        f = getattr(value, "py_func", value)  # a compiled function's Python, or a plain one of this module
+        if isinstance(f, types.FunctionType) and f.__module__ == __name__:
+            namespace[name] = types.FunctionType(f.__code__, namespace, f.__name__, f.__defaults__, f.__closure__)
+    return namespace["lengths"]
