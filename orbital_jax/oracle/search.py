@@ -451,7 +451,10 @@ def is_compiled(args) -> bool:
     dispatcher = lengths_in_room
     if signature in dispatcher.overloads:
         return True
-    return dispatcher._cache.load_overload(signature, dispatcher.targetctx) is not None  # Dispatcher.compile's test
+    try:  # Dispatcher.compile's own test (Numba's cache API is not public: where it moves, say "no")
+        return dispatcher._cache.load_overload(signature, dispatcher.targetctx) is not None
+    except AttributeError:
+        return False
 
 
 @functools.cache
