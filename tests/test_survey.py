@@ -183,6 +183,9 @@ def test_survey_compiles_once_for_repeated_calls_with_the_same_shapes():
     # new param values, modes and horizon (traced, as the leaves are): no retrace
     for seed_configs, horizon in ((configs, num_steps_for(base)), (other, num_steps_for(longer))):
         survey.run(make, 10, seed_configs, horizon, chunk=5, progress=False)
+    # and a min_slots that gives the same slot widths (none narrower than the chunk's) is the same program
+    for min_slots in (None, 64):
+        survey.run(make, 10, configs, num_steps_for(base), chunk=5, progress=False, min_slots=min_slots)
     assert traces.count("chunk") == before
 
 

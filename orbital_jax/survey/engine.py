@@ -366,9 +366,12 @@ def _programs(configs, slot_count, lists, devices, num_steps, slots, min_slots, 
         for tiers, members in split.items():
             width = min(slots, part * len(members), 1 << max(real * len(members) - 1, 0).bit_length())
             params = jax.tree.map(jnp.asarray, stack_params([configs[c] for c in members], dtype))
-            full = _sharded_chunk(devices, width, min_slots, planner, noise)
-            programs.append(_Program(members, params, jnp.int32(num_steps), np.array(slot_widths(width, min_slots)), full,
-                                     _sharded_chunk(devices, width, min_slots, planner, noise, tiers)
+            widths = slot_widths(width, min_slots)
+            # The narrowest width, or None for one: every min_slots that gives these widths, one program.
+            narrowest = widths[-1] if len(widths) > 1 else None
+            full = _sharded_chunk(devices, width, narrowest, planner, noise)
+            programs.append(_Program(members, params, jnp.int32(num_steps), np.array(widths), full,
+                                     _sharded_chunk(devices, width, narrowest, planner, noise, tiers)
                                      if tiers is not None else None))
     return programs
 
