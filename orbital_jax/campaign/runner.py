@@ -170,20 +170,21 @@ class Parsed(NamedTuple):
 PARSED = "worlds.npz"  # in the checkpoint's folder
 
 
+WORLD_ARRAYS = ("start", "heading", "target", "target_radius", "obstacles", "valid", "key")  # a World's, but motion
+
+
 def save_parsed(plan: Plan, folder: str) -> None:
     """`plan`'s world file as its parent parsed it (`Parsed`), into the checkpoint's `folder`."""
     arrays = {"overrides": np.array(json.dumps(plan.file_params)), "ids": plan.world_ids,
               "digest": np.array(plan.worlds_file_hash)}
     for g in range(len(plan.groups)):
         batch = plan.world_chunk(np.arange(plan.num_worlds), g)
-        motion = {} if batch.motion is None else {"velocity": batch.motion.velocity, "bounds": batch.motion.bounds}
-        arrays |= {f"{g}.{name}": np.asarray(value) for name, value in
-                   [*((f, getattr(batch, f)) for f in WORLD_ARRAYS), *((f"motion.{f}", v) for f, v in motion.items())]}
+        fields = {f: getattr(batch, f) for f in WORLD_ARRAYS}
+        if batch.motion is not None:
+            fields |= {"motion.velocity": batch.motion.velocity, "motion.bounds": batch.motion.bounds}
+        arrays |= {f"{g}.{name}": np.asarray(value) for name, value in fields.items()}
     with open(os.path.join(folder, PARSED), "wb") as handle:
         np.savez(handle, **arrays)
-
-
-WORLD_ARRAYS = ("start", "heading", "target", "target_radius", "obstacles", "valid", "key")
 
 
 def load_parsed(out: str) -> Parsed:

@@ -10,8 +10,6 @@ import numpy as np
 
 from orbital_jax.core.types import World
 
-_ROOM = np.zeros(2, np.int64)  # the type of `search.lengths_in_room`'s room argument
-
 
 def compile_in_background() -> threading.Thread:
     """Compile the batch search (or load it from Numba's cache) in a thread: a survey starts it before its
@@ -55,7 +53,7 @@ def shortest_paths(worlds: World, robot_radius: float | np.ndarray) -> tuple[np.
     radius = np.ascontiguousarray(np.broadcast_to(np.asarray(robot_radius, np.float64), (batch,)))
     args = start, target, obstacles, valid, radius
     length = None
-    if obstacles.shape[0] * obstacles.shape[1] <= INTERPRETED_WORK and not search.is_compiled((*args, _ROOM)):
+    if obstacles.shape[0] * obstacles.shape[1] <= INTERPRETED_WORK and not search.is_compiled(args):
         try:
             with np.errstate(all="ignore"):
                 length = search.interpreted()(*args)

@@ -445,9 +445,9 @@ def lengths_in_room(start, target, obstacles, valid, radius, room):
 
 
 def is_compiled(args) -> bool:
-    """Whether `lengths_in_room` for arguments of the types of `args` is compiled in this process or in
-    Numba's cache beside this module (calling it then costs a load, not a compile)."""
-    signature = tuple(nb.typeof(a) for a in args)
+    """Whether `lengths_in_room` for the arguments `args` of `lengths` (and its room array) is compiled in
+    this process or in Numba's cache beside this module (calling it then costs a load, not a compile)."""
+    signature = tuple(nb.typeof(a) for a in (*args, np.zeros(2, np.int64)))
     dispatcher = lengths_in_room
     if signature in dispatcher.overloads:
         return True
