@@ -19,6 +19,7 @@ import pytest
 
 import orbital_jax as oj
 from orbital_jax.core.types import Motion, make_world
+from orbital_jax.planners import Decision
 from orbital_jax.reference import engine as reference
 from orbital_jax.sim import motion, noise
 from orbital_jax.sim.simulate import planner_for
@@ -113,8 +114,8 @@ def _reference_agreement(mode, planner, count, num_steps, speed=0.1):
         for i in range(count):
             ref, ref_traj = reference.rollout(_world(batch, i), params, num_steps, True, planner)
             gaps.append(np.abs(traj.pose[i] - ref_traj.pose).max())
-            agree.append((bool(out.reached[i]), bool(out.collided[i]), int(out.steps[i]))
-                         == (ref.reached, ref.collided, ref.steps))
+            agree.append((bool(out.reached[i]), bool(out.collided[i]), bool(out.collision_at_fault[i]),
+                          int(out.steps[i])) == (ref.reached, ref.collided, ref.collision_at_fault, ref.steps))
     return max(gaps), all(agree)
 
 
@@ -166,6 +167,37 @@ def test_a_moving_obstacle_is_collided_with_where_it_stands():
     ref = reference.rollout(world, params, 200)
     assert bool(out.collided) and ref.collided
     assert float(out.collision_time) == pytest.approx(ref.collision_time)
+    # it was caught from behind: where the robot stood a period before, the disc touches it too
+    assert not bool(out.collision_at_fault) and not ref.collision_at_fault
+
+
+@dataclasses.dataclass(frozen=True)
+class _Straight:
+    """A planner that drives straight on at speed v (0: stands still)."""
+
+    v: float
+
+    def init(self, world, params):
+        return ()
+
+    def remap(self, memory, world, params):
+        return memory
+
+    def act(self, memory, sense, state, world, params):
+        return Decision.command(self.v + jnp.zeros_like(sense.theta), 0.0), memory
+
+
+@pytest.mark.parametrize("speed, at_fault", [(0.0, True), (2.0, False)])
+def test_a_collision_is_at_fault_when_the_robots_own_step_made_the_contact(speed, at_fault):
+    """Driving into an obstacle that stands (or moves, unseen, at 0 m/s) is the robot's fault; standing
+    still while one drives in at 2 m/s is not (`collision_at_fault`, docs/reference.md)."""
+    params = oj.Params(t_max=10.0)
+    moving = make_world((11.0, 11.0), (25.0, 11.0), [[15.0, 11.0, 0.5]], velocities=[[-speed, 0.0]])
+    for world, planner in ((moving, _Straight(0.5 if at_fault else 0.0)),
+                           (dataclasses.replace(moving, motion=None), _Straight(0.5))):
+        out = oj.rollout(world, params, 100, planner=planner)
+        assert bool(out.collided)
+        assert bool(out.collision_at_fault) == (at_fault or world.motion is None)
 
 
 def test_record_carries_the_moving_obstacles():

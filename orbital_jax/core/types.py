@@ -84,6 +84,23 @@ class Params:
     sensing_range: Array = math.inf  # obstacles whose surface is farther than this are not perceived [m]
     v_noise: Array = 0.0  # standard deviation of the noise added to the applied linear speed, after saturation [m/s]
     w_noise: Array = 0.0  # standard deviation of the noise added to the applied angular speed, after saturation [rad/s]
+    # The robust planner (`planners.robust`, docs/method.md "Estimation, margins and prediction"): its
+    # mechanisms, all off outside the robust modes, and the sensor model it assumes (the levels its filters
+    # are built for, stated by the user: never the simulator's own levels above).
+    estimation: Array = False  # filter the obstacles (position, velocity, radius) and the robot's pose; remember obstacles
+    uncertainty_margins: Array = False  # grow every obstacle's radius by z σ of its estimate (z: `confidence`)
+    prediction: Array = False  # an obstacle stands where it will be at the closest approach (≤ prediction_horizon)
+    moving_safety: Array = False  # the safe speed against each obstacle's disc over the next period, margins included
+    assumed_obstacle_noise: Array = 0.05  # σ of a perceived obstacle centre, per axis, the filters assume [m]
+    assumed_radius_noise: Array = 0.02  # σ of a perceived radius the filters assume [m]
+    assumed_pose_noise: Array = 0.05  # σ of the perceived position, per axis, the filters assume [m]
+    assumed_heading_noise: Array = 0.05  # σ of the perceived heading the filters assume [rad]
+    assumed_v_noise: Array = 0.05  # σ of the applied linear speed about the command the filters assume [m/s]
+    assumed_w_noise: Array = 0.1  # σ of the applied angular speed about the command the filters assume [rad/s]
+    assumed_obstacle_accel: Array = 0.02  # σ_a of an obstacle's white-noise acceleration (its motion model) [m/s²]
+    assumed_obstacle_speed: Array = 0.2  # σ of an obstacle's velocity, per axis, when first perceived [m/s]
+    confidence: Array = 0.99  # the margins' one-sided confidence level (z = 2.33 at 0.99), in (0.5, 1)
+    prediction_horizon: Array = 3.0  # the farthest ahead an obstacle's closest approach is predicted [s]
 
     def replace(self, **changes) -> "Params":
         unknown = set(changes) - set(PARAM_NAMES)
@@ -100,11 +117,14 @@ PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
 FLAG_NAMES: tuple[str, ...] = ("orbital", "rule2", "rule3", "rule1_edge", "rule2_overlap", "attraction_saturated",
                                "avoidance_constant_speed", "stop_on_collision", "tangent_orbits", "group_rule2",
                                "group_phase", "lookahead", "tangent_approach",
-                               "safe_tracking")
+                               "safe_tracking", "estimation", "uncertainty_margins", "prediction", "moving_safety")
 
 # The mechanisms of orbital-plus (`plus`, docs/method.md "Beyond the paper"), each a switch above.
 PLUS_MECHANISMS: tuple[str, ...] = ("tangent_orbits", "group_rule2", "group_phase", "lookahead",
                                     "tangent_approach", "safe_tracking")
+
+# The mechanisms of the robust planner (`planners.robust`), each a switch above.
+ROBUST_MECHANISMS: tuple[str, ...] = ("estimation", "uncertainty_margins", "prediction", "moving_safety")
 
 
 def num_steps_for(params: Params) -> int:
@@ -231,6 +251,7 @@ class Metrics:
     reach_step: Array  # int32, first period with |p − T| <= R_T, −1 if never
     collided: Array  # bool
     collision_step: Array  # int32, first period in collision, −1 if never
+    collision_at_fault: Array  # bool, the first collision came from the robot's own step (`metrics.own_contact`)
     penetration: Array  # deepest overlap robot/obstacle [m], 0 if none
     min_clearance: Array  # min over the run of |p − c_i| − R_R − R_O,i [m]
     path_length: Array  # [m]
@@ -260,6 +281,9 @@ class State:
     w_prev: Array  # angular speed applied in the previous period [rad/s]
     memory: Any  # the planner's own carried state (`planners`: e.g. the orbital planner's obstacle, direction, R_c)
     metrics: Metrics
+    # (2,) the position one period ago (the start at t = 0) where obstacles move, else None: whether a
+    # collision is the robot's own doing (`metrics.own_contact`); with standing obstacles every one is.
+    p_prev: Array = None
 
 
 @_pytree
@@ -285,6 +309,7 @@ class Outcome:
 
     reached: Array
     collided: Array
+    collision_at_fault: Array  # the first contact came from the robot's own step (docs/reference.md)
     timed_out: Array  # neither reached nor collided
     success: Array  # reached and never collided
     time_to_target: Array  # [s], NaN when not reached

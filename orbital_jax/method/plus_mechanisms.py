@@ -128,11 +128,13 @@ def not_passed(p, world: World):
     return (p[0] - cx) * (world.target[0] - cx) + (p[1] - cy) * (world.target[1] - cy) <= 0
 
 
-def safe_speed(v, w, p, heading, direction, world: World, params: Params):
+def safe_speed(v, w, p, heading, direction, world: World, params: Params, inside_blocks: bool = False):
     """Step 9b: |v| bounded so that the Euler step p + v dt h ends outside every obstacle disc inflated by
     R_R, with `pass_clearance`/4 to spare (the step is a straight segment, so it then never crosses one):
     along the motion's ray, the first entry into a disc lies at b − √(b² − (d² − ρ²)), b the projection
-    of the centre on the ray. Where the bound cuts the speed, the robot is *blocked*: its heading then
+    of the centre on the ray. A robot already inside a disc is not bounded by it, unless `inside_blocks`
+    (static; the robust planner, whose discs grow with their uncertainty): then it may not move toward
+    that disc's centre (b > 0). Where the bound cuts the speed, the robot is *blocked*: its heading then
     turns (dead-beat, within w_max) to the tangent of the blocking disc that keeps the disc on the side
     `direction` circles (on the right for clockwise; when not avoiding, on the side it already lies), so
     that it slides along the obstacle instead of standing still. Returns (v, w)."""
@@ -144,6 +146,8 @@ def safe_speed(v, w, p, heading, direction, world: World, params: Params):
     disc = b * b - c
     hits = world.valid & (b > 0) & (disc > 0) & (c > 0)
     entry = jnp.where(hits, b - jnp.sqrt(jnp.where(hits, disc, 1.0)), jnp.inf)
+    if inside_blocks:
+        entry = jnp.where(world.valid & (b > 0) & (c <= 0), 0.0, entry)
     first = jnp.min(entry, axis=0)
     v_safe = jnp.maximum(first - 0.25 * params.pass_clearance, 0.0) / params.dt
     blocked = jnp.abs(v) > v_safe

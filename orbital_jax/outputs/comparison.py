@@ -51,7 +51,9 @@ def differences(new: list[dict], baseline: list[dict], time_tol: float = 0.5, re
             continue
         seen.add(k)
         label = _row_label(k)
-        changes += [(label, name, ref[name], row[name]) for name in OUTCOME_COLUMNS if row[name] != ref[name]]
+        # Only the columns both hold: a baseline written before a column existed still compares.
+        changes += [(label, name, ref[name], row[name]) for name in OUTCOME_COLUMNS
+                    if name in ref and name in row and row[name] != ref[name]]
         a, b = ref["time_to_target"], row["time_to_target"]
         if a and b and abs(float(a) - float(b)) > max(time_tol, rel_tol * float(a)):
             changes.append((label, "time_to_target", a, b))

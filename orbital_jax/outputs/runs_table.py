@@ -14,7 +14,7 @@ import numpy as np
 
 from orbital_jax.survey.modes import Config
 
-OUTCOME_COLUMNS = ("reached", "collided", "timed_out", "success")
+OUTCOME_COLUMNS = ("reached", "collided", "collision_at_fault", "timed_out", "success")
 
 
 NUMBER_COLUMNS = ("time_to_target", "collision_time", "path_length", "min_clearance", "switches",

@@ -2,7 +2,7 @@
 
 A planner *family* is static (one compiled program per family and static shape); its variants are
 traced `Params` fields (orbital and reactive, the rule ablations and the plus mechanisms inside
-`orbital`; the gains and windows of `apf` and `dwa`). `resolve(family, params)` builds the planner a
+`orbital`; the estimation, margins and prediction of `robust`; the gains and windows of `apf` and `dwa`). `resolve(family, params)` builds the planner a
 family's configurations run with: its static part (whether the orbital-plus mechanisms are compiled in,
 the dynamic window's grid capacity) follows from the params.
 
@@ -20,14 +20,15 @@ import sys
 from importlib import metadata
 
 from orbital_jax.core.types import Params
-from orbital_jax.planners import apf, dwa, orbital
+from orbital_jax.planners import apf, dwa, orbital, robust
 from orbital_jax.planners.base import Decision, Factory, Planner, Sense, nearest
 
 __all__ = ["Decision", "Factory", "Planner", "Sense", "nearest", "FAMILIES", "ENTRY_POINTS", "register",
            "registered", "resolve", "load", "entry_points"]
 
-FAMILIES: tuple[str, ...] = ("orbital", "apf", "dwa")  # the built-in families
-_BUILTIN: dict[str, Factory] = {"orbital": orbital.resolve, "apf": apf.resolve, "dwa": dwa.resolve}
+FAMILIES: tuple[str, ...] = ("orbital", "robust", "apf", "dwa")  # the built-in families
+_BUILTIN: dict[str, Factory] = {"orbital": orbital.resolve, "robust": robust.resolve, "apf": apf.resolve,
+                                "dwa": dwa.resolve}
 _REGISTERED: dict[str, Factory] = {}
 ENTRY_POINTS = "orbital_jax.planners"  # the group under which an installed package names its planners
 

@@ -31,6 +31,7 @@ from orbital_jax.reference.laws import (
     initial_state,
     obstacles_at,
     orbital_decision,
+    own_contact,
     perceived,
     read_params,
     read_world,
@@ -66,7 +67,8 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
     new_p = (x + v * math.cos(theta) * params.dt, y + v * math.sin(theta) * params.dt)
     t_new = state.t + 1
     # Step 12: metrics at the new pose, against the obstacles where they then stand.
-    c = clearance(new_p, obstacles_at(scene, t_new, params), params)
+    now = obstacles_at(scene, t_new, params)
+    c = clearance(new_p, now, params)
     colliding = c < 0.0
     reached = math.dist(new_p, target) <= scene.target_radius
     first_collision = colliding and not state.collided
@@ -84,6 +86,9 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
         reach_step=t_new if reached and not state.reached else state.reach_step,
         collided=state.collided or colliding,
         collision_step=t_new if first_collision else state.collision_step,
+        # Standing obstacles: a first contact after the start is always the robot's own step.
+        collision_at_fault=(scene.velocity is None or own_contact(new_p, p, now, params)) if first_collision
+        else state.collision_at_fault,
         penetration=max(state.penetration, -c) if colliding else state.penetration,
         min_clearance=min(state.min_clearance, c),
         path_length=state.path_length + math.dist(new_p, p),
@@ -122,6 +127,7 @@ def outcome(state: State, scene: Scene, params: Params) -> Outcome:
     return Outcome(
         reached=state.reached,
         collided=state.collided,
+        collision_at_fault=state.collision_at_fault,
         timed_out=not state.reached and not state.collided,
         success=state.reached and not state.collided,
         time_to_target=state.reach_step * params.dt if state.reached else math.nan,

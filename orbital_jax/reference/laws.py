@@ -95,6 +95,7 @@ class State:
     reach_step: int = -1
     collided: bool = False
     collision_step: int = -1
+    collision_at_fault: bool = False  # the first contact came from the robot's own step
     penetration: float = 0.0
     min_clearance: float = math.inf
     path_length: float = 0.0
@@ -369,6 +370,14 @@ def clearance(p, scene: Scene, params: Params) -> float:
     """Step 12 (docs/method.md): min over valid obstacles of |p − c_i| − R_R − R_O,i (+inf with none)."""
     return min((math.hypot(p[0] - cx, p[1] - cy) - params.robot_radius - ro
                 for _, cx, cy, ro in scene.obstacles), default=math.inf)
+
+
+def own_contact(p, p_prev, scene: Scene, params: Params) -> bool:
+    """Whether p touches an obstacle of `scene` (where it stands now) that p_prev would not touch: the
+    robot's own step brought it into contact (docs/reference.md, `collision_at_fault`)."""
+    return any(math.hypot(p[0] - cx, p[1] - cy) - params.robot_radius - ro < 0.0
+               and math.hypot(p_prev[0] - cx, p_prev[1] - cy) - params.robot_radius - ro >= 0.0
+               for _, cx, cy, ro in scene.obstacles)
 
 
 def _fold(x: float, lo: float, hi: float) -> float:

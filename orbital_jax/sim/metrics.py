@@ -9,7 +9,7 @@ import jax.numpy as jnp
 
 from orbital_jax.core.safe import safe_hypot
 from orbital_jax.core.types import Metrics, Outcome, Params, State, World
-from orbital_jax.method.perception import clearance
+from orbital_jax.method.perception import clearance_from, distances
 from orbital_jax.sim.motion import world_at
 
 
@@ -29,6 +29,7 @@ def initial_metrics(world: World, params: Params) -> Metrics:
         reach_step=jnp.where(reached, 0, -1).astype(jnp.int32),
         collided=jnp.zeros_like(reached),
         collision_step=count - 1,
+        collision_at_fault=jnp.zeros_like(reached),
         penetration=zero,
         min_clearance=jnp.full_like(zero, jnp.inf),
         path_length=zero,
@@ -39,15 +40,30 @@ def initial_metrics(world: World, params: Params) -> Metrics:
     )
 
 
-def fold_clearance(m: Metrics, gap, t) -> Metrics:
+def own_contact(p, p_prev, d_ro, world: World, params: Params):
+    """Whether the robot at p touches an obstacle (of `world`, where the obstacles stand now; D_RO `d_ro` from
+    p) that its position one period ago, p_prev, would not touch where that obstacle stands now: its own
+    step brought it into contact (docs/reference.md, `collision_at_fault`). None where p_prev is None
+    (standing obstacles: a first contact after t = 0 is always the robot's own step)."""
+    if p_prev is None:
+        return None
+    reach = params.robot_radius + world.obstacles[:, 2]
+    before = safe_hypot(world.obstacles[:, 0] - p_prev[0], world.obstacles[:, 1] - p_prev[1])
+    return jnp.any(world.valid & (d_ro - reach < 0) & (before - reach >= 0), axis=0)
+
+
+def fold_clearance(m: Metrics, gap, t, own=None) -> Metrics:
     """Fold the clearance `gap` of the pose reached after `t` periods in (docs/method.md, step 12). Every pose of a run is
     folded once: the pose at the start of each period by that period (reusing its perceptions), the
-    final pose by `outcome`; folding the same pose twice changes nothing."""
+    final pose by `outcome`; folding the same pose twice changes nothing. A first collision is at fault
+    where `own` (`own_contact`) holds, or, without it (standing obstacles), after t = 0."""
     colliding = gap < 0
+    first = ~m.collided & colliding
     return dataclasses.replace(
         m,
         collided=m.collided | colliding,
-        collision_step=jnp.where(~m.collided & colliding, t, m.collision_step),
+        collision_step=jnp.where(first, t, m.collision_step),
+        collision_at_fault=jnp.where(first, (t > 0) if own is None else own, m.collision_at_fault),
         penetration=jnp.maximum(m.penetration, jnp.where(colliding, -gap, 0.0)),
         min_clearance=jnp.minimum(m.min_clearance, gap),
     )
@@ -74,11 +90,15 @@ def outcome(state: State, world: World, params: Params) -> Outcome:
     """Per-world results of a finished rollout; times in seconds, NaN where the event did not happen
     (a naive mean over every world is then NaN, not a plausible number with −1s mixed in)."""
     # The final pose against the obstacles where they stand then (`motion`).
-    m = fold_clearance(state.metrics, clearance(state.pose[:2], world_at(world, state.t, params.dt), params), state.t)
+    now = world_at(world, state.t, params.dt)
+    d_ro = distances(state.pose[:2], now)
+    m = fold_clearance(state.metrics, clearance_from(d_ro, now, params), state.t,
+                       own_contact(state.pose[:2], state.p_prev, d_ro, now, params))
     dt = params.dt
     return Outcome(
         reached=m.reached,
         collided=m.collided,
+        collision_at_fault=m.collided & m.collision_at_fault,
         timed_out=~m.reached & ~m.collided,
         success=m.reached & ~m.collided,
         time_to_target=jnp.where(m.reached, m.reach_step * dt, jnp.nan),

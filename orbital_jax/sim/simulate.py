@@ -34,6 +34,7 @@ from orbital_jax.sim.metrics import (
     fold_clearance,
     initial_metrics,
     outcome,
+    own_contact,
     update_metrics,
 )
 
@@ -78,6 +79,7 @@ def init_state(world: World, params: Params, planner=None) -> State:
         w_prev=zero,
         memory=planner_for(params, planner).init(world, params),
         metrics=initial_metrics(world, params),
+        p_prev=None if world.motion is None else pose[:2],
     )
 
 
@@ -101,7 +103,8 @@ def _period(state: State, world: World, params: Params, planner, noise):
     d_ro = perception.distances(p, truth)
     # The safety check of the pose the robot stands on reuses D_RO (step 12 of method.md, moved here so
     # that no second pass over the obstacles is needed); a run stopping on collision halts right here.
-    checked = fold_clearance(state.metrics, perception.clearance_from(d_ro, truth, params), state.t)
+    checked = fold_clearance(state.metrics, perception.clearance_from(d_ro, truth, params), state.t,
+                             own_contact(p, state.p_prev, d_ro, truth, params))
     halt = params.stop_on_collision & checked.collided
     seen, p_seen, theta_seen, d_ro_seen, drawn = noise_model.perceive(noise, truth, p, theta, d_ro, state.t, params)
     heading_seen = jax.lax.optimization_barrier(control.heading_vector(theta_seen)) if noise.pose else heading
@@ -122,6 +125,7 @@ def _period(state: State, world: World, params: Params, planner, noise):
         w_prev=w,
         memory=memory,
         metrics=update_metrics(checked, state, p_new, avoid, w, world, params),
+        p_prev=None if state.p_prev is None else p,
     )
     record = Trajectory(
         pose=state.pose,

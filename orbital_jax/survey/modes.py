@@ -18,12 +18,14 @@ from orbital_jax.core.types import (
     FLAG_NAMES,
     PARAM_NAMES,
     PLUS_MECHANISMS,
+    ROBUST_MECHANISMS,
     Params,
     num_steps_for,
 )
 
-# The plus modes turn every mechanism of orbital-plus on.
+# The plus modes turn every mechanism of orbital-plus on; the robust modes those of the robust planner too.
 PLUS = {name: True for name in PLUS_MECHANISMS}
+ROBUST = {**PLUS, **{name: True for name in ROBUST_MECHANISMS}}
 
 # The parameters of PythonRobotics' dynamic_window_approach.py (its `Config`): max speed 1.0 m/s, min
 # −0.5 m/s, max yaw rate 40°/s, max acceleration 0.2 m/s², max yaw acceleration 40°/s², resolutions
@@ -55,6 +57,11 @@ MODES: dict[str, dict] = {
     # The ablations of orbital-plus: one mechanism off in turn (paired with the same reactive-plus one).
     **{f"{activation}-plus-no-{name.replace('_', '-')}": {"orbital": activation == "orbital", **PLUS, name: False}
        for name in PLUS_MECHANISMS for activation in ("orbital", "reactive")},
+    # The robust planner (`planners.robust`) and its ablations: one of its mechanisms off in turn.
+    "orbital-robust": {"orbital": True, **ROBUST},
+    "reactive-robust": {"orbital": False, **ROBUST},
+    **{f"{activation}-robust-no-{name.replace('_', '-')}": {"orbital": activation == "orbital", **ROBUST, name: False}
+       for name in ROBUST_MECHANISMS for activation in ("orbital", "reactive")},
     # The classic planners beside the limit cycles (`planners.apf`, `planners.dwa`).
     "apf": {},
     "dwa": {},
@@ -63,7 +70,8 @@ MODES: dict[str, dict] = {
 
 # The planner family of each mode (`planners.FAMILIES`, or a registered one); the modes not listed are the
 # orbital planner's.
-PLANNER_OF: dict[str, str] = {"apf": "apf", "dwa": "dwa", "dwa-pythonrobotics": "dwa"}
+PLANNER_OF: dict[str, str] = {"apf": "apf", "dwa": "dwa", "dwa-pythonrobotics": "dwa",
+                              **{mode: "robust" for mode in MODES if "-robust" in mode}}
 
 # name -> where its planner came from (`module:attribute`), for each mode `add_planner` made.
 PLUGINS: dict[str, str] = {}

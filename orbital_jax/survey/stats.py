@@ -41,6 +41,7 @@ def summarise(r: dict, c: int) -> dict:
         "success_rate": float(np.mean(r["success"][c])),
         "reach_rate": float(np.mean(r["reached"][c])),
         "collision_rate": float(np.mean(r["collided"][c])),
+        "collision_at_fault_rate": float(np.mean(r["collision_at_fault"][c])),
         "timeout_rate": float(np.mean(r["timed_out"][c])),
         "time_to_target_mean": stat(np.mean),
         "time_to_target_median": stat(np.median),

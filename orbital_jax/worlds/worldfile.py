@@ -39,7 +39,9 @@ POSITIVE_PARAMS = {"dt", "t_max", "speed", "v_max", "w_max", "k", "k_p", "l1", "
 NON_NEGATIVE_PARAMS = {"robot_radius", "margin", "xi", "rc_growth", "pass_clearance", "apf_eta", "dwa_accel",
                        "dwa_yaw_accel", "dwa_horizon", "dwa_heading_gain", "dwa_clearance_gain", "dwa_speed_gain",
                        "dwa_stuck_speed", "obstacle_noise", "radius_noise", "pose_noise", "heading_noise",
-                       "v_noise", "w_noise"}
+                       "v_noise", "w_noise", "assumed_obstacle_noise", "assumed_radius_noise", "assumed_pose_noise",
+                       "assumed_heading_noise", "assumed_v_noise", "assumed_w_noise", "assumed_obstacle_accel",
+                       "assumed_obstacle_speed", "prediction_horizon"}
 # Params that may be infinite: an unlimited sensing range (`null` in a world file, `inf` on the command line).
 UNBOUNDED_PARAMS = {"sensing_range"}
 
@@ -81,6 +83,8 @@ def parse_param_value(name: str, value: Any, where: str = "params") -> float | b
         raise WorldFileError(f"{field}: must be > 0, got {number}")
     if name in NON_NEGATIVE_PARAMS and number < 0:
         raise WorldFileError(f"{field}: must be >= 0, got {number}")
+    if name == "confidence" and not 0.5 <= number < 1.0:
+        raise WorldFileError(f"{field}: must be in [0.5, 1) (a one-sided confidence level), got {number}")
     return number
 
 
