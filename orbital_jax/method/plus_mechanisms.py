@@ -133,8 +133,9 @@ def safe_speed(v, w, p, heading, direction, world: World, params: Params, inside
     R_R, with `pass_clearance`/4 to spare (the step is a straight segment, so it then never crosses one):
     along the motion's ray, the first entry into a disc lies at b − √(b² − (d² − ρ²)), b the projection
     of the centre on the ray. A robot already inside a disc is not bounded by it, unless `inside_blocks`
-    (static; the robust planner, whose discs grow with their uncertainty): then it may not move toward
-    that disc's centre (b > 0). Where the bound cuts the speed, the robot is *blocked*: its heading then
+    (static; the robust planner, whose discs grow with their uncertainty and move): then it may not move
+    toward that disc's centre (b > 0), and turns halfway between the tangent below and straight out of
+    the disc. Where the bound cuts the speed, the robot is *blocked*: its heading then
     turns (dead-beat, within w_max) to the tangent of the blocking disc that keeps the disc on the side
     `direction` circles (on the right for clockwise; when not avoiding, on the side it already lies), so
     that it slides along the obstacle instead of standing still. Returns (v, w)."""
@@ -159,6 +160,9 @@ def safe_speed(v, w, p, heading, direction, world: World, params: Params, inside
     # stands on the blocking centre (never blocked there: it is inside that disc), so atan2 stays regular.
     on_centre = (ux == 0) & (uy == 0)
     tx, ty = jnp.where(on_centre, heading[0], -side * uy), jnp.where(on_centre, heading[1], side * ux)
+    if inside_blocks:  # inside the blocking disc: halfway between its tangent and straight out, so the step leaves it
+        inside = selection.pick(c, j) <= 0
+        tx, ty = jnp.where(inside & ~on_centre, tx - ux, tx), jnp.where(inside & ~on_centre, ty - uy, ty)
     turn = trig.atan2(heading[0] * ty - heading[1] * tx, heading[0] * tx + heading[1] * ty) / params.dt
     w_slide = jnp.clip(turn, -params.w_max, params.w_max)
     return sign * jnp.minimum(jnp.abs(v), v_safe), jnp.where(blocked, w_slide, w)

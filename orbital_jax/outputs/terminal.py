@@ -85,7 +85,8 @@ def summary_table(summary: dict) -> str:
         spl = "—" if s.get("spl") is None else f"{s['spl']:.3f}"
         lines.append(
             f"{name:<28} {s['worlds']:>6} {_pct(s['success_rate']):>8} {_pct(s['reach_rate']):>8} "
-            f"{_pct(s['collision_rate']):>8} {_pct(s.get('collision_at_fault_rate')):>8} {_pct(s['timeout_rate']):>8} {_sec(s['time_to_target_mean']):>7} "
+            f"{_pct(s['collision_rate']):>8} {_pct(s.get('collision_at_fault_rate')):>8} "
+            f"{_pct(s['timeout_rate']):>8} {_sec(s['time_to_target_mean']):>7} "
             f"{_sec(s['time_to_target_median']):>7} {_sec(s['time_to_target_p95']):>7} "
             f"{s['path_length_mean']:>6.1f} {s['min_clearance']:>7.2f} {_pct(s.get('passable_rate')):>7} "
             f"{_pct(s.get('success_rate_passable')):>8} {spl:>5}"

@@ -2,7 +2,8 @@
 
 A planner *family* is static (one compiled program per family and static shape); its variants are
 traced `Params` fields (orbital and reactive, the rule ablations and the plus mechanisms inside
-`orbital`; the estimation, margins and prediction of `robust`; the gains and windows of `apf` and `dwa`). `resolve(family, params)` builds the planner a
+`orbital`; the estimation, margins and prediction of `robust`; the gains and windows of `apf` and
+`dwa`). `resolve(family, params)` builds the planner a
 family's configurations run with: its static part (whether the orbital-plus mechanisms are compiled in,
 the dynamic window's grid capacity) follows from the params.
 

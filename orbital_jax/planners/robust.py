@@ -35,9 +35,9 @@ from jax.scipy.special import ndtri
 
 from orbital_jax.core.safe import safe_divide
 from orbital_jax.core.types import Params, State, World
-from orbital_jax.method import control, perception, estimation
+from orbital_jax.method import control, estimation, perception
 from orbital_jax.method import plus_mechanisms as plus
-from orbital_jax.planners.base import Decision, Sense
+from orbital_jax.planners.base import Sense
 from orbital_jax.planners.orbital import Memory as OrbitalMemory
 from orbital_jax.planners.orbital import Orbital
 
@@ -69,6 +69,14 @@ def closest_approach(track: estimation.Track, p, heading, params: Params):
     rx, ry = track.centre[:, 0] - p[0], track.centre[:, 1] - p[1]
     ux, uy = track.velocity[:, 0] - params.v_max * heading[0], track.velocity[:, 1] - params.v_max * heading[1]
     return jnp.clip(safe_divide(-(rx * ux + ry * uy), ux * ux + uy * uy), 0.0, params.prediction_horizon)
+
+
+def remembered(track: estimation.Track, perceived, params: Params) -> estimation.Track:
+    """The tracks with those out of sight (not `perceived`) forgotten once their position's margin z σ
+    exceeds the paper's margin: one seen once and long left behind would otherwise grow to block the way
+    (a forgotten obstacle starts afresh when it is perceived again)."""
+    kept = perceived | (z_score(params) * jnp.sqrt(track.p_pp) <= params.margin)
+    return dataclasses.replace(track, seen=track.seen & kept)
 
 
 def planning_world(world: World, track: estimation.Track, pose_variance, p, heading, params: Params) -> World:
@@ -121,10 +129,7 @@ class Robust:
         heading = jnp.where(params.estimation, control.heading_vector(theta), sense.heading)
         pose_variance = estimation.position_variance(pose)
 
-        # A track out of sight is kept while its position's margin z σ stays within the paper's margin: one
-        # seen once and long left behind would grow to block the way.
-        kept = world.valid | (z_score(params) * jnp.sqrt(track.p_pp) <= params.margin)
-        track = dataclasses.replace(track, seen=track.seen & kept)
+        track = remembered(track, world.valid, params)
         planned = planning_world(world, track, pose_variance, p, heading, params)
         orbital = Orbital(True)
         inner = orbital.remap(memory.orbital, planned, params)

@@ -321,6 +321,7 @@ def _outcome(s: dict, c: dict, p: Params, dtype) -> Outcome:
     return Outcome(
         reached=reached,
         collided=collided,
+        collision_at_fault=collided & (s["collision_step"] > 0),  # standing obstacles: every contact after t = 0
         timed_out=~reached & ~collided,
         success=reached & ~collided,
         time_to_target=np.where(reached, s["reach_step"].astype(dtype) * p.dt, nan),
