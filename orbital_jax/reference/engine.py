@@ -36,6 +36,7 @@ from orbital_jax.reference.laws import (
     read_params,
     read_world,
 )
+from orbital_jax.reference.robust import robust_decision
 from orbital_jax.sim import noise
 from orbital_jax.sim.noise import GROUPS
 
@@ -56,8 +57,11 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
     estimate, seen = perceived(state, obstacles_at(scene, state.t, params), params, drawn)
     if drawn is not None or scene.velocity is not None or math.isfinite(params.sensing_range):
         geom = None  # the map changes: the groups and margins are those of the scene as perceived now
+    memory = state.memory
     if planner == "orbital":
         decision = orbital_decision(estimate, seen, params, geometry(seen, params) if geom is None else geom)
+    elif planner == "robust":
+        decision, memory = robust_decision(estimate, seen, params)
     else:
         decision = reference_planners.DECISIONS[planner](estimate, seen, params)
     v, w, avoid, k, direction, rc, v2 = decision
@@ -96,6 +100,7 @@ def period(state: State, scene: Scene, params: Params, geom: Geometry | None = N
         avoid_steps=state.avoid_steps + (1 if avoid else 0),
         abs_w=state.abs_w + abs(w) * params.dt,
         abs_dw=state.abs_dw + (abs(w - state.w_prev) if state.t > 0 else 0.0),
+        memory=memory,
     )
     return new_state, Record(avoid, k, direction, rc, v1, v2, v, w)
 

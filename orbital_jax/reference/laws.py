@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -103,6 +103,7 @@ class State:
     avoid_steps: int = 0
     abs_w: float = 0.0
     abs_dw: float = 0.0
+    memory: Any = None  # a planner's own memory beyond the carried decisions (the robust planner's estimates)
 
 
 def read_world(world: World) -> Scene:
@@ -342,26 +343,32 @@ def not_passed(p, obstacle, target) -> bool:
     return (p[0] - cx) * (target[0] - cx) + (p[1] - cy) * (target[1] - cy) <= 0.0
 
 
-def safe_speed(v: float, w: float, p, theta: float, direction: int, scene: Scene, params: Params):
+def safe_speed(v: float, w: float, p, theta: float, direction: int, scene: Scene, params: Params,
+               inside_blocks: bool = False):
     """Step 9b: |v| ≤ (first entry of the motion's ray into a disc R_O + R_R, less pass_clearance/4) / dt;
     where that cuts the speed, w turns the heading (dead-beat, within w_max) to the blocking disc's
     tangent that keeps it on the right (direction +1, or not avoiding with the disc on the right) or on
-    the left. Returns (v, w)."""
+    the left. With `inside_blocks` (the robust planner), a disc the robot is inside blocks any step
+    toward its centre, and the turn aims halfway between that tangent and straight out. Returns (v, w)."""
     sign = -1.0 if v < 0 else 1.0
     hx, hy = math.cos(theta), math.sin(theta)
-    first, blocking = math.inf, None
+    first, blocking, inside = math.inf, None, False
     for _, cx, cy, ro in scene.obstacles:
         rx, ry = cx - p[0], cy - p[1]
         b = sign * (rx * hx + ry * hy)
         c = rx * rx + ry * ry - (ro + params.robot_radius) ** 2
-        if b > 0 and c > 0 and b * b - c > 0 and b - math.sqrt(b * b - c) < first:
-            first, blocking = b - math.sqrt(b * b - c), (rx, ry)
+        if inside_blocks and b > 0 and c <= 0 and 0.0 < first:
+            first, blocking, inside = 0.0, (rx, ry), True
+        elif b > 0 and c > 0 and b * b - c > 0 and b - math.sqrt(b * b - c) < first:
+            first, blocking, inside = b - math.sqrt(b * b - c), (rx, ry), False
     v_safe = max(first - 0.25 * params.pass_clearance, 0.0) / params.dt
     if abs(v) <= v_safe:
         return v, w
     ux, uy = blocking
     side = direction if direction != 0 else (1 if hx * uy - hy * ux < 0 else -1)
     tx, ty = -side * uy, side * ux
+    if inside and (ux != 0.0 or uy != 0.0):
+        tx, ty = tx - ux, ty - uy
     turn = math.atan2(hx * ty - hy * tx, hx * tx + hy * ty) / params.dt
     return sign * v_safe, min(max(turn, -params.w_max), params.w_max)
 
