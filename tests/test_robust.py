@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 import orbital_jax as oj
+from orbital_jax.core.safe import MANOEUVRE_GATE
 from orbital_jax.core.types import ROBUST_MECHANISMS, make_world
 from orbital_jax.method import estimation
 from orbital_jax.method import plus_mechanisms as plus
@@ -30,7 +31,7 @@ PARAMS = oj.Params().replace(**modes.MODES["orbital-robust"])
 
 def _plain_track(measurements, params):
     """The constant-velocity Kalman filter of one obstacle axis in plain Python (DWNA model, the gate of
-    `estimation.GATE`): (position, velocity, p_pp, p_pv, p_vv) after each measurement (None: not seen)."""
+    `MANOEUVRE_GATE`): (position, velocity, p_pp, p_pv, p_vv) after each measurement (None: not seen)."""
     dt, a2, r = params.dt, params.assumed_obstacle_accel ** 2, params.assumed_obstacle_noise ** 2
     prior, state, out = params.assumed_obstacle_speed ** 2, None, []
     for z in measurements:
@@ -42,7 +43,7 @@ def _plain_track(measurements, params):
             pv, vv = pv + dt * vv + a2 * dt ** 3 / 2, vv + a2 * dt * dt
             if z is not None:
                 y, s = z - x, pp + r
-                if y * y > estimation.GATE ** 2 * s:
+                if y * y > MANOEUVRE_GATE ** 2 * s:
                     pv, vv = 0.0, prior
                 kp, kv = pp / s, pv / s
                 x, u, pp, pv, vv = x + kp * y, u + kv * y, (1 - kp) * pp, (1 - kp) * pv, vv - kv * pv

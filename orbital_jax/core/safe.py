@@ -8,6 +8,9 @@ import jax.numpy as jnp
 # The potential field's least obstacle gap [m] (`planners.apf` and its plain reference): inside an
 # obstacle (ρ ≤ 0) the repulsion stops growing, stays finite and keeps pointing outward.
 RHO_FLOOR = 1e-3
+# The robust planner's obstacle tracks (`method.estimation` and its plain reference): an innovation this
+# many standard deviations off on an axis restarts a track's velocity (a manoeuvre: a bounce at a border).
+MANOEUVRE_GATE = 4.0
 
 
 @jax.custom_jvp

@@ -91,6 +91,7 @@ class Params:
     uncertainty_margins: Array = False  # grow every obstacle's radius by z σ of its estimate (z: `confidence`)
     prediction: Array = False  # an obstacle stands where it will be at the closest approach (≤ prediction_horizon)
     moving_safety: Array = False  # the safe speed against each obstacle's disc over the next period, margins included
+    target_margins: Array = False  # an obstacle's margin shrinks (≥ 0) so that its circle of influence leaves the target out
     assumed_obstacle_noise: Array = 0.05  # σ of a perceived obstacle centre, per axis, the filters assume [m]
     assumed_radius_noise: Array = 0.02  # σ of a perceived radius the filters assume [m]
     assumed_pose_noise: Array = 0.05  # σ of the perceived position, per axis, the filters assume [m]
@@ -117,14 +118,16 @@ PARAM_NAMES: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(Params))
 FLAG_NAMES: tuple[str, ...] = ("orbital", "rule2", "rule3", "rule1_edge", "rule2_overlap", "attraction_saturated",
                                "avoidance_constant_speed", "stop_on_collision", "tangent_orbits", "group_rule2",
                                "group_phase", "lookahead", "tangent_approach",
-                               "safe_tracking", "estimation", "uncertainty_margins", "prediction", "moving_safety")
+                               "safe_tracking", "estimation", "uncertainty_margins", "prediction", "moving_safety",
+                               "target_margins")
 
 # The mechanisms of orbital-plus (`plus`, docs/method.md "Beyond the paper"), each a switch above.
 PLUS_MECHANISMS: tuple[str, ...] = ("tangent_orbits", "group_rule2", "group_phase", "lookahead",
                                     "tangent_approach", "safe_tracking")
 
 # The mechanisms of the robust planner (`planners.robust`), each a switch above.
-ROBUST_MECHANISMS: tuple[str, ...] = ("estimation", "uncertainty_margins", "prediction", "moving_safety")
+ROBUST_MECHANISMS: tuple[str, ...] = ("estimation", "uncertainty_margins", "prediction", "moving_safety",
+                                      "target_margins")
 
 
 def num_steps_for(params: Params) -> int:

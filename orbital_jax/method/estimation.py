@@ -10,7 +10,7 @@ model, never the simulator's true levels).
   both. The radius is a constant, measured with σ = `assumed_radius_noise`: its filter is the running mean.
   A slot starts at its first perception (position and radius as measured, velocity 0 with σ =
   `assumed_obstacle_speed`), is predicted every period, and updated whenever perceived; out of sensing
-  range it is kept, its uncertainty growing. An innovation beyond `GATE` standard deviations (an
+  range it is kept, its uncertainty growing. An innovation beyond `MANOEUVRE_GATE` standard deviations (an
   obstacle that bounced at its world's border) restarts the velocity's uncertainty from the prior.
   Obstacles keep their slot from period to period (the simulator's data association).
 - The pose (`PoseEstimate`, `pose`): the unicycle of `sim.motion` driven by the planner's own previous
@@ -33,11 +33,9 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from orbital_jax.core.safe import safe_divide
+from orbital_jax.core.safe import MANOEUVRE_GATE, safe_divide
 from orbital_jax.core.types import Params
 from orbital_jax.method import control
-
-GATE = 4.0  # an innovation this many standard deviations off restarts a track's velocity (a manoeuvre)
 
 
 @jax.tree_util.register_dataclass
@@ -95,7 +93,7 @@ def track(previous: Track, centre, radius, valid, params: Params) -> Track:
     # Update: one innovation per axis, the same gains for both.
     innovation = centre - mean
     s = p_pp + r
-    manoeuvre = jnp.any(innovation * innovation > GATE * GATE * s[:, None], axis=1)
+    manoeuvre = jnp.any(innovation * innovation > MANOEUVRE_GATE * MANOEUVRE_GATE * s[:, None], axis=1)
     p_pv, p_vv = jnp.where(manoeuvre, 0.0, p_pv), jnp.where(manoeuvre, prior, p_vv)
     k_p, k_v = safe_divide(p_pp, s, 1.0), safe_divide(p_pv, s)
     k_r = safe_divide(previous.p_r, previous.p_r + r_radius, 1.0)

@@ -14,6 +14,8 @@ instead of what it perceives this period. Each mechanism is a traced switch of `
   at v_max along its heading) and the obstacle (moving at its estimated velocity), at most
   `prediction_horizon` ahead, its uncertainty grown accordingly (the limit cycle shifted along the
   obstacle's velocity, after Boldrer et al., IEEE RA-L 5(2), 2020).
+- `target_margins`: an obstacle's orbit margin shrinks (never below 0) so that its circle of influence
+  leaves the target disc out (`target_margins`).
 - `moving_safety`: the safe speed of orbital-plus against every obstacle's disc over the next period: its
   centre moved half a period along its estimated velocity, its radius grown by half a period's travel, its
   margin and the robot's own assumed actuation and heading errors over the period (`safety_world`).
@@ -33,8 +35,8 @@ import jax
 import jax.numpy as jnp
 from jax.scipy.special import ndtri
 
-from orbital_jax.core.safe import safe_divide
-from orbital_jax.core.types import Params, State, World
+from orbital_jax.core.safe import safe_divide, safe_hypot
+from orbital_jax.core.types import Geometry, Params, State, World
 from orbital_jax.method import control, estimation, perception
 from orbital_jax.method import plus_mechanisms as plus
 from orbital_jax.planners.base import Sense
@@ -100,6 +102,17 @@ def safety_world(world: World, track: estimation.Track, pose_variance, params: P
     return _world(world, track.centre + track.velocity * half, track.radius + speed * half + grown, track.seen)
 
 
+def target_margins(geometry: Geometry, world: World, params: Params) -> Geometry:
+    """`target_margins`: each obstacle's orbit margin cut to what leaves the target disc outside its circle
+    of influence, min(m_i, max(D_TO − R_R − R_O − R_T, 0)): an obstacle that moved next to the target
+    would otherwise keep the robot on its orbit for ever (the families keep targets out of every circle
+    of influence at t = 0 only)."""
+    d_to = safe_hypot(world.obstacles[:, 0] - world.target[0], world.obstacles[:, 1] - world.target[1])
+    room = jnp.maximum(d_to - params.robot_radius - world.obstacles[:, 2] - world.target_radius, 0.0)
+    return dataclasses.replace(geometry, margin=jnp.where(params.target_margins, jnp.minimum(geometry.margin, room),
+                                                          geometry.margin))
+
+
 @dataclasses.dataclass(frozen=True)
 class Robust:
     """The robust planner: the extended orbital planner (`planners.orbital`) on its own estimates."""
@@ -133,6 +146,7 @@ class Robust:
         planned = planning_world(world, track, pose_variance, p, heading, params)
         orbital = Orbital(True)
         inner = orbital.remap(memory.orbital, planned, params)
+        inner = dataclasses.replace(inner, geometry=target_margins(inner.geometry, planned, params))
         decision, inner = orbital.act(inner, Sense(p, heading, perception.distances(p, planned), theta), state,
                                       planned, params)
         v_safe, w_safe = plus.safe_speed(decision.v, decision.w, p, heading, decision.direction,

@@ -10,8 +10,8 @@ import math
 from statistics import NormalDist
 from typing import NamedTuple
 
+from orbital_jax.core.safe import MANOEUVRE_GATE
 from orbital_jax.core.types import Params
-from orbital_jax.method.estimation import GATE
 from orbital_jax.reference.laws import Decision, Scene, State, geometry, orbital_decision, safe_speed
 
 
@@ -56,7 +56,7 @@ def track(previous: Track | None, measured, params: Params) -> Track | None:
         return t._replace(x=x, y=y, p_pp=p_pp, p_pv=p_pv, p_vv=p_vv)
     cx, cy, ro = measured
     s = p_pp + params.assumed_obstacle_noise ** 2
-    if max((cx - x) ** 2, (cy - y) ** 2) > GATE * GATE * s:  # a manoeuvre: the velocity learnt afresh
+    if max((cx - x) ** 2, (cy - y) ** 2) > MANOEUVRE_GATE * MANOEUVRE_GATE * s:  # a manoeuvre: the velocity learnt afresh
         p_pv, p_vv = 0.0, params.assumed_obstacle_speed ** 2
     k_p = p_pp / s if s != 0 else 1.0
     k_v = p_pv / s if s != 0 else 0.0
@@ -155,8 +155,14 @@ def robust_decision(state: State, seen: Scene, params: Params) -> tuple[Decision
         safe = z * spread if params.uncertainty_margins else 0.0
         safety.append((i, t.x + 0.5 * params.dt * t.ux, t.y + 0.5 * params.dt * t.uy, t.r + 0.5 * params.dt * speed + safe))
     scene = seen._replace(obstacles=tuple(planned))
+    geom = geometry(scene, params)
+    if params.target_margins:  # no circle of influence holds the target disc
+        tx, ty = seen.target
+        geom = geom._replace(margin={i: min(geom.margin[i], max(math.hypot(cx - tx, cy - ty) - params.robot_radius - ro
+                                                                 - seen.target_radius, 0.0))
+                                     for i, cx, cy, ro in planned})
     decision = orbital_decision(State(pose=p_hat, t=state.t, avoiding=state.avoiding, obstacle=state.obstacle,
-                                      direction=state.direction, rc=state.rc), scene, params, geometry(scene, params))
+                                      direction=state.direction, rc=state.rc), scene, params, geom)
     if params.moving_safety:
         v, w = safe_speed(decision.v, decision.w, (x, y), theta, decision.direction, seen._replace(obstacles=tuple(safety)),
                           params, inside_blocks=True)
