@@ -22,7 +22,7 @@ from orbital_jax.studies import robustness
 from orbital_jax.survey.modes import MODES as ALL_MODES
 from orbital_jax.worlds.families import FAMILIES
 
-MODES = "orbital,reactive,orbital-plus,reactive-plus,apf,dwa"
+MODES = "orbital,reactive,orbital-plus,reactive-plus,orbital-robust,reactive-robust,apf,dwa"
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -34,14 +34,15 @@ def build_parser() -> argparse.ArgumentParser:
                    help=f"comma-separated uncertainties to sweep, of: {', '.join(robustness.LEVELS)} "
                         "(default all)")
     p.add_argument("--no-ablation", action="store_true",
-                   help="skip the ablation of orbital-plus's mechanisms under uncertainty")
+                   help="skip the ablations of orbital-plus's and orbital-robust's mechanisms under uncertainty")
     add_study_flags(p, "robustness")
     return p
 
 
 def ablation(args) -> str:
     """orbital-plus and each single-mechanism ablation of it, beside orbital, at each of
-    `robustness.ABLATION_LEVELS` and without uncertainty: which mechanism costs the collisions."""
+    `robustness.ABLATION_LEVELS` and without uncertainty: which mechanism costs the collisions; then the
+    robust planner's at each of `robustness.ROBUST_ABLATION_LEVELS`."""
     modes = robustness.ablation_modes()
     rows = {}
     for key, level in {"none": 0.0, **robustness.ABLATION_LEVELS}.items():
@@ -52,7 +53,12 @@ def ablation(args) -> str:
         summary = study_survey(args, f"ablation-{key}", ["--family", args.family, "--modes", ",".join(modes),
                                                          *flags, "--no-oracle"])
         rows[key if key == "none" else f"{key}={level:g}"] = summary
-    return robustness.ablation_table(rows, args.worlds, args.family)
+    robust_rows = {label: study_survey(args, "ablation-robust-" + label.replace(" ", "-").replace("=", "-"),
+                                       ["--family", args.family, "--modes", ",".join(robustness.ablation_modes("robust")),
+                                        *flags, "--no-oracle"])
+                   for label, flags in robustness.ROBUST_ABLATION_LEVELS.items()}
+    return (robustness.ablation_table(rows, args.worlds, args.family) + "\n\n"
+            + robustness.ablation_table(robust_rows, args.worlds, args.family, "robust"))
 
 
 def _check(args) -> None:
@@ -85,7 +91,10 @@ def _studies(args) -> str:
         robustness.plot(table, key, os.path.join(args.figures, f"robustness_{key}.png"))
         sections.append(f"## {key}: {robustness.LEVELS[key][1]}\n\nsuccess / collision [95 % Wilson interval], "
                         f"{args.worlds} `{args.family}` worlds per cell\n\n" + robustness.table_text(table, key)
-                        + "\n\n" + robustness.clearance_line(summary, key, modes))
+                        + "\n\n" + robustness.clearance_line(summary, key, modes)
+                        + ("\n\nThe paired gain of orbital-robust over reactive-robust (time to target, both ways of "
+                           "averaging):\n\n" + robustness.gain_table(summary, key)
+                           if {"orbital-robust", "reactive-robust"} <= set(modes) else ""))
     if not args.no_ablation:
         sections.append(ablation(args))
     text = "\n\n".join(sections) + "\n"
