@@ -21,7 +21,8 @@ instead of what it perceives this period. Each mechanism is a traced switch of `
   margin and the robot's own assumed actuation and heading errors over the period (`safety_world`).
 
 What `moving_safety` guarantees (docs/method.md): if in a period every obstacle's true centre and radius,
-the robot's true position, and the applied speed and heading lie within the z σ bounds of the estimates,
+the robot's true position, and the applied speed and heading lie within the z_s σ bounds of the estimates
+(z_s the `safety_confidence` quantile),
 and every obstacle moves at its estimated velocity, the robot's step in that period does not bring it into
 contact (the straight step keeps out of a disc that holds the obstacle throughout the period). It says
 nothing of an obstacle that drives into a robot at rest (`collision_at_fault` tells those apart).
@@ -56,9 +57,9 @@ class Memory:
     command: jax.Array
 
 
-def z_score(params: Params):
+def z_score(confidence):
     """z, the `confidence` quantile of the standard normal law (0.99: 2.33)."""
-    return ndtri(params.confidence)
+    return ndtri(confidence)
 
 
 def _world(world: World, centre, radius, valid) -> World:
@@ -77,7 +78,7 @@ def remembered(track: estimation.Track, perceived, params: Params) -> estimation
     """The tracks with those out of sight (not `perceived`) forgotten once their position's margin z σ
     exceeds the paper's margin: one seen once and long left behind would otherwise grow to block the way
     (a forgotten obstacle starts afresh when it is perceived again)."""
-    kept = perceived | (z_score(params) * jnp.sqrt(track.p_pp) <= params.margin)
+    kept = perceived | (z_score(params.confidence) * jnp.sqrt(track.p_pp) <= params.margin)
     return dataclasses.replace(track, seen=track.seen & kept)
 
 
@@ -87,18 +88,20 @@ def planning_world(world: World, track: estimation.Track, pose_variance, p, head
     tau = jnp.where(params.prediction, closest_approach(track, p, heading, params), 0.0)
     centre = track.centre + track.velocity * tau[:, None]
     variance = track.p_pp + tau * (2.0 * track.p_pv + tau * track.p_vv) + pose_variance + track.p_r
-    grown = jnp.where(params.uncertainty_margins, z_score(params) * jnp.sqrt(variance), 0.0)
+    grown = jnp.where(params.uncertainty_margins, z_score(params.confidence) * jnp.sqrt(variance), 0.0)
     return _world(world, centre, track.radius + grown, track.seen)
 
 
 def safety_world(world: World, track: estimation.Track, pose_variance, params: Params) -> World:
     """Every tracked obstacle as a disc that holds it throughout the next period (`moving_safety`): centre
-    c + u dt/2, radius R_O + |u| dt/2 + z (σ + σ_v dt + σ_θ v_max dt), σ as in `planning_world`."""
+    c + u dt/2, radius R_O + |u| dt/2 + z_s (σ + σ_v dt + σ_θ v_max dt), σ as in `planning_world` and
+    z_s the `safety_confidence` quantile (a run meets its obstacles in thousands of periods: a per-period
+    level of 0.99 would leave one in a hundred of them outside the disc)."""
     half = 0.5 * params.dt
     speed = jnp.sqrt(track.velocity[:, 0] ** 2 + track.velocity[:, 1] ** 2)
     sigma = jnp.sqrt(track.p_pp + pose_variance + track.p_r)
     spread = sigma + params.dt * (params.assumed_v_noise + params.assumed_heading_noise * params.v_max)
-    grown = jnp.where(params.uncertainty_margins, z_score(params) * spread, 0.0)
+    grown = jnp.where(params.uncertainty_margins, z_score(params.safety_confidence) * spread, 0.0)
     return _world(world, track.centre + track.velocity * half, track.radius + speed * half + grown, track.seen)
 
 

@@ -152,7 +152,7 @@ def robust_decision(state: State, seen: Scene, params: Params) -> tuple[Decision
         spread = math.sqrt(t.p_pp + lam + t.p_r) + params.dt * (params.assumed_v_noise
                                                                 + params.assumed_heading_noise * params.v_max)
         speed = math.hypot(t.ux, t.uy)
-        safe = z * spread if params.uncertainty_margins else 0.0
+        safe = NormalDist().inv_cdf(params.safety_confidence) * spread if params.uncertainty_margins else 0.0
         safety.append((i, t.x + 0.5 * params.dt * t.ux, t.y + 0.5 * params.dt * t.uy, t.r + 0.5 * params.dt * speed + safe))
     scene = seen._replace(obstacles=tuple(planned))
     geom = geometry(scene, params)

@@ -83,7 +83,7 @@ def parse_param_value(name: str, value: Any, where: str = "params") -> float | b
         raise WorldFileError(f"{field}: must be > 0, got {number}")
     if name in NON_NEGATIVE_PARAMS and number < 0:
         raise WorldFileError(f"{field}: must be >= 0, got {number}")
-    if name == "confidence" and not 0.5 <= number < 1.0:
+    if name in ("confidence", "safety_confidence") and not 0.5 <= number < 1.0:
         raise WorldFileError(f"{field}: must be in [0.5, 1) (a one-sided confidence level), got {number}")
     return number
 
