@@ -128,19 +128,19 @@ def test_the_pose_filter_fuses_the_command_and_beats_the_raw_reading():
 
 def test_margins_grow_with_the_uncertainty_and_a_track_out_of_sight_is_forgotten_in_time():
     track = estimation.Track(centre=jnp.array([[2.0, 0.0], [5.0, 0.0]]), velocity=jnp.zeros((2, 2)),
-                             p_pp=jnp.array([1e-4, 4e-2]), p_pv=jnp.zeros(2), p_vv=jnp.zeros(2),
+                             p_pp=jnp.array([1e-4, 2e-2]), p_pv=jnp.zeros(2), p_vv=jnp.zeros(2),
                              radius=jnp.array([0.5, 0.5]), p_r=jnp.zeros(2), seen=jnp.array([True, True]))
     world = make_world((0.0, 0.0), (10.0, 0.0), [[2.0, 0.0, 0.5], [5.0, 0.0, 0.5]])
     heading = jnp.array([1.0, 0.0])
     z = NormalDist().inv_cdf(float(PARAMS.confidence))
     grown = robust.planning_world(world, track, 0.0, jnp.zeros(2), heading, PARAMS).obstacles[:, 2]
-    np.testing.assert_allclose(grown, 0.5 + z * np.sqrt([1e-4, 4e-2]), rtol=1e-6)
+    np.testing.assert_allclose(grown, 0.5 + z * np.sqrt([1e-4, 2e-2]), rtol=1e-6)
     off = robust.planning_world(world, track, 0.0, jnp.zeros(2), heading, PARAMS.replace(uncertainty_margins=False))
     assert np.array_equal(off.obstacles, world.obstacles)
-    # z σ = 0.023 m is within the 0.5 m margin, z σ = 0.47 m too; at p_pp = 0.05, 0.52 m is not
+    # at z = 3.09, z σ = 0.031 m is within the 0.5 m margin, 0.437 m too; at p_pp = 0.03, 0.535 m is not
     kept = robust.remembered(track, jnp.array([False, False]), PARAMS).seen
     assert kept.tolist() == [True, True]
-    wider = dataclasses.replace(track, p_pp=jnp.array([1e-4, 5e-2]))
+    wider = dataclasses.replace(track, p_pp=jnp.array([1e-4, 3e-2]))
     assert robust.remembered(wider, jnp.array([False, False]), PARAMS).seen.tolist() == [True, False]
     assert robust.remembered(wider, jnp.array([False, True]), PARAMS).seen.tolist() == [True, True]
 

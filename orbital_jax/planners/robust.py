@@ -58,7 +58,7 @@ class Memory:
 
 
 def z_score(confidence):
-    """z, the `confidence` quantile of the standard normal law (0.99: 2.33)."""
+    """z, the `confidence` quantile of the standard normal law (0.999: 3.09)."""
     return ndtri(confidence)
 
 
@@ -95,8 +95,8 @@ def planning_world(world: World, track: estimation.Track, pose_variance, p, head
 def safety_world(world: World, track: estimation.Track, pose_variance, params: Params) -> World:
     """Every tracked obstacle as a disc that holds it throughout the next period (`moving_safety`): centre
     c + u dt/2, radius R_O + |u| dt/2 + z_s (σ + σ_v dt + σ_θ v_max dt), σ as in `planning_world` and
-    z_s the `safety_confidence` quantile (a run meets its obstacles in thousands of periods: a per-period
-    level of 0.99 would leave one in a hundred of them outside the disc)."""
+    z_s the `safety_confidence` quantile (a run meets its obstacles in thousands of periods: at a
+    per-period level of 0.99 some of them fall outside the disc)."""
     half = 0.5 * params.dt
     speed = jnp.sqrt(track.velocity[:, 0] ** 2 + track.velocity[:, 1] ** 2)
     sigma = jnp.sqrt(track.p_pp + pose_variance + track.p_r)
