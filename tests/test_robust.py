@@ -137,10 +137,10 @@ def test_margins_grow_with_the_uncertainty_and_a_track_out_of_sight_is_forgotten
     np.testing.assert_allclose(grown, 0.5 + z * np.sqrt([1e-4, 2e-2]), rtol=1e-6)
     off = robust.planning_world(world, track, 0.0, jnp.zeros(2), heading, PARAMS.replace(uncertainty_margins=False))
     assert np.array_equal(off.obstacles, world.obstacles)
-    # at z = 3.09, z σ = 0.031 m is within the 0.5 m margin, 0.437 m too; at p_pp = 0.03, 0.535 m is not
+    # at z = 2.33, z σ = 0.023 m is within the 0.5 m margin, 0.33 m too; at p_pp = 0.05, 0.52 m is not
     kept = robust.remembered(track, jnp.array([False, False]), PARAMS).seen
     assert kept.tolist() == [True, True]
-    wider = dataclasses.replace(track, p_pp=jnp.array([1e-4, 3e-2]))
+    wider = dataclasses.replace(track, p_pp=jnp.array([1e-4, 5e-2]))
     assert robust.remembered(wider, jnp.array([False, False]), PARAMS).seen.tolist() == [True, False]
     assert robust.remembered(wider, jnp.array([False, True]), PARAMS).seen.tolist() == [True, True]
 
@@ -169,3 +169,17 @@ def test_with_every_robust_switch_off_the_robust_planner_is_orbital_plus_bit_for
     want = oj.rollout(world, params, 300, record=True, planner=Orbital(True), noise=noise.resolve(params))[1]
     for name in ("pose", "v", "w", "obstacle", "direction", "rc"):
         np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+
+
+def test_only_an_obstacle_known_to_move_is_predicted():
+    """The χ² test of `robust.moving`: a speed of 0.05 m/s known to 0.009 m/s moves; the same speed known to
+    0.2 m/s (just perceived), or 0.01 m/s known to 0.009 m/s, does not, and is not shifted."""
+    track = estimation.Track(centre=jnp.array([[4.0, 0.0]] * 3), velocity=jnp.array([[-0.05, 0.0], [-0.05, 0.0], [0.0, 0.01]]),
+                             p_pp=jnp.full(3, 1e-4), p_pv=jnp.zeros(3), p_vv=jnp.array([0.009 ** 2, 0.2 ** 2, 0.009 ** 2]),
+                             radius=jnp.full(3, 0.5), p_r=jnp.zeros(3), seen=jnp.ones(3, bool))
+    assert robust.moving(track, PARAMS).tolist() == [True, False, False]
+    world = make_world((0.0, 0.0), (10.0, 0.0), [[4.0, 0.0, 0.5]] * 3)
+    planned = robust.planning_world(world, track, 0.0, jnp.zeros(2), jnp.array([1.0, 0.0]), PARAMS)
+    # head on, closing at 0.55 m/s: 7.3 s away, so shifted by the 3 s horizon's travel
+    assert float(planned.obstacles[0, 0]) == pytest.approx(4.0 - 0.05 * PARAMS.prediction_horizon)
+    assert planned.obstacles[1:, :2].tolist() == [[4.0, 0.0], [4.0, 0.0]]

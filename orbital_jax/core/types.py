@@ -100,7 +100,7 @@ class Params:
     assumed_w_noise: Array = 0.1  # σ of the applied angular speed about the command the filters assume [rad/s]
     assumed_obstacle_accel: Array = 0.02  # σ_a of an obstacle's white-noise acceleration (its motion model) [m/s²]
     assumed_obstacle_speed: Array = 0.2  # σ of an obstacle's velocity, per axis, when first perceived [m/s]
-    confidence: Array = 0.999  # the planning margins' one-sided confidence level (z = 3.09), in [0.5, 1)
+    confidence: Array = 0.99  # the planning margins' one-sided confidence level (z = 2.33), in [0.5, 1)
     safety_confidence: Array = 0.999  # the safe speed's per-period confidence level (z = 3.09), in [0.5, 1)
     prediction_horizon: Array = 3.0  # the farthest ahead an obstacle's closest approach is predicted [s]
 

@@ -58,7 +58,7 @@ class Memory:
 
 
 def z_score(confidence):
-    """z, the `confidence` quantile of the standard normal law (0.999: 3.09)."""
+    """z, the `confidence` quantile of the standard normal law (0.99: 2.33)."""
     return ndtri(confidence)
 
 
@@ -67,11 +67,24 @@ def _world(world: World, centre, radius, valid) -> World:
 
 
 def closest_approach(track: estimation.Track, p, heading, params: Params):
-    """τ ∈ [0, prediction_horizon] per obstacle: when the robot, moving from p at v_max along `heading`,
-    and the obstacle, at its estimated velocity, come closest (0 when they move apart)."""
+    """τ per obstacle: when the robot, moving from p at v_max along `heading`, and the obstacle, at its
+    estimated velocity, come closest (0 when they move apart, or the obstacle is not known to move:
+    `moving`), at most `prediction_horizon` and at most margin / (z σ_v): no farther than the velocity's
+    uncertainty keeps the predicted position within the paper's margin."""
     rx, ry = track.centre[:, 0] - p[0], track.centre[:, 1] - p[1]
     ux, uy = track.velocity[:, 0] - params.v_max * heading[0], track.velocity[:, 1] - params.v_max * heading[1]
-    return jnp.clip(safe_divide(-(rx * ux + ry * uy), ux * ux + uy * uy), 0.0, params.prediction_horizon)
+    known = safe_divide(params.margin, z_score(params.confidence) * jnp.sqrt(track.p_vv), params.prediction_horizon)
+    tau = jnp.clip(safe_divide(-(rx * ux + ry * uy), ux * ux + uy * uy), 0.0, jnp.minimum(params.prediction_horizon, known))
+    return jnp.where(moving(track, params), tau, 0.0)
+
+
+def moving(track: estimation.Track, params: Params):
+    """Whether each obstacle is known to move: its estimated speed beyond the `confidence` quantile of
+    the χ² law with 2 degrees of freedom, |u|² > −2 ln(1 − confidence) p_vv (a standing obstacle passes
+    the test with probability 1 − confidence). One not known to move is not predicted: its position's
+    growth along τ would make every standing obstacle ahead of the robot swell and shrink as it passes."""
+    speed2 = track.velocity[:, 0] ** 2 + track.velocity[:, 1] ** 2
+    return speed2 > -2.0 * jnp.log1p(-params.confidence) * track.p_vv
 
 
 def remembered(track: estimation.Track, perceived, params: Params) -> estimation.Track:

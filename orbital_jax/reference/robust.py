@@ -142,10 +142,12 @@ def robust_decision(state: State, seen: Scene, params: Params) -> tuple[Decision
         if not t.seen:
             continue
         tau = 0.0
-        if params.prediction:
+        if params.prediction and t.ux ** 2 + t.uy ** 2 > -2.0 * math.log1p(-params.confidence) * t.p_vv:
             rx, ry, ux, uy = t.x - x, t.y - y, t.ux - params.v_max * hx, t.uy - params.v_max * hy
             u2 = ux * ux + uy * uy
-            tau = min(max(-(rx * ux + ry * uy) / u2 if u2 != 0 else 0.0, 0.0), params.prediction_horizon)
+            spread = z * math.sqrt(t.p_vv)
+            known = params.margin / spread if spread != 0 else params.prediction_horizon
+            tau = min(max(-(rx * ux + ry * uy) / u2 if u2 != 0 else 0.0, 0.0), params.prediction_horizon, known)
         variance = t.p_pp + tau * (2.0 * t.p_pv + tau * t.p_vv) + lam + t.p_r
         grown = z * math.sqrt(variance) if params.uncertainty_margins else 0.0
         planned.append((i, t.x + t.ux * tau, t.y + t.uy * tau, t.r + grown))
