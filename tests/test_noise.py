@@ -126,10 +126,12 @@ def _batched(num_steps, planner):
 
 
 # The potential field's heading rate is a forward-mode derivative in JAX and a hand-written Jacobian in the
-# reference: they round differently (4e-9 over these runs); the others agree to the last digits.
+# reference: they round differently (4e-9 over these runs). The robust planner's pose filter inverts its
+# 3 × 3 matrix by the adjugate in JAX and by Gauss–Jordan in the reference (2.5e-9 over these runs); the
+# others agree to the last digits.
 @pytest.mark.parametrize("mode, planner, tolerance", [("orbital", "orbital", 1e-9), ("orbital-plus", "orbital", 1e-9),
                                                       ("orbital-rule2-overlap", "orbital", 1e-9),
-                                                      ("orbital-robust", "robust", 1e-9),
+                                                      ("orbital-robust", "robust", 1e-8),
                                                       ("apf", "apf", 1e-6), ("dwa", "dwa", 1e-9)])
 def test_the_reference_fed_the_same_draws_agrees_in_float64(mode, planner, tolerance):
     gap, agree = _reference_agreement(mode, planner, count=4, num_steps=250 if planner != "dwa" else 120)
