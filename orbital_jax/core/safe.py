@@ -11,6 +11,9 @@ RHO_FLOOR = 1e-3
 # The robust planner's obstacle tracks (`method.estimation` and its plain reference): an innovation this
 # many standard deviations off on an axis restarts a track's velocity (a manoeuvre: a bounce at a border).
 MANOEUVRE_GATE = 4.0
+# The least σ of a pose reading the robust planner's pose filter assumes [m, rad]: told that its reading is
+# exact (σ = 0), the filter's 3 × 3 innovation covariance would be singular.
+READING_FLOOR = 1e-3
 
 
 @jax.custom_jvp

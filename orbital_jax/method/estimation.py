@@ -15,8 +15,8 @@ model, never the simulator's true levels).
   Obstacles keep their slot from period to period (the simulator's data association).
 - The pose (`PoseEstimate`, `pose`): the unicycle of `sim.motion` driven by the planner's own previous
   command (v, w), with σ = `assumed_v_noise`, `assumed_w_noise` on it (EKF prediction), fused with the
-  perceived pose, σ = `assumed_pose_noise` per axis and `assumed_heading_noise` (EKF update). It starts
-  at the first perceived pose.
+  perceived pose, σ = `assumed_pose_noise` per axis and `assumed_heading_noise`, each at least
+  `READING_FLOOR` = 1 mm (1 mrad) (EKF update). It starts at the first perceived pose.
 
 Why Kalman filters and not alpha-beta filters: the measurement noise is white and Gaussian and the model
 linear for the obstacles, where the Kalman gains are the optimal ones and come with the covariance the
@@ -33,7 +33,7 @@ import dataclasses
 import jax
 import jax.numpy as jnp
 
-from orbital_jax.core.safe import MANOEUVRE_GATE, safe_divide
+from orbital_jax.core.safe import MANOEUVRE_GATE, READING_FLOOR, safe_divide
 from orbital_jax.core.types import Params
 from orbital_jax.method import control
 
@@ -132,11 +132,12 @@ def _inverse3(m):
 
 
 def measured_pose(p, theta, params: Params) -> PoseEstimate:
-    """The pose as perceived this period alone, with the assumed noise as its covariance."""
+    """The pose as perceived this period alone, with the assumed noise as its covariance (each σ at least
+    `READING_FLOOR`)."""
     zero = jnp.zeros_like(theta)
+    s2 = jnp.maximum(params.assumed_pose_noise, READING_FLOOR) ** 2 + zero
     return PoseEstimate(jnp.concatenate([p, theta[None]]),
-                        _diag(zero + params.assumed_pose_noise ** 2, zero + params.assumed_pose_noise ** 2,
-                              zero + params.assumed_heading_noise ** 2))
+                        _diag(s2, s2, jnp.maximum(params.assumed_heading_noise, READING_FLOOR) ** 2 + zero))
 
 
 def pose(previous: PoseEstimate, command, p, theta, first, params: Params) -> PoseEstimate:

@@ -10,7 +10,7 @@ import math
 from statistics import NormalDist
 from typing import NamedTuple
 
-from orbital_jax.core.safe import MANOEUVRE_GATE
+from orbital_jax.core.safe import MANOEUVRE_GATE, READING_FLOOR
 from orbital_jax.core.types import Params
 from orbital_jax.reference.laws import Decision, Scene, State, geometry, orbital_decision, safe_speed
 
@@ -88,7 +88,7 @@ def _inverse(m):
 
 
 def _reading_cov(params: Params):
-    s2, h2 = params.assumed_pose_noise ** 2, params.assumed_heading_noise ** 2
+    s2, h2 = max(params.assumed_pose_noise, READING_FLOOR) ** 2, max(params.assumed_heading_noise, READING_FLOOR) ** 2
     return [[s2, 0.0, 0.0], [0.0, s2, 0.0], [0.0, 0.0, h2]]
 
 
