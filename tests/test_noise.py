@@ -132,6 +132,7 @@ def _batched(num_steps, planner):
 @pytest.mark.parametrize("mode, planner, tolerance", [("orbital", "orbital", 1e-9), ("orbital-plus", "orbital", 1e-9),
                                                       ("orbital-rule2-overlap", "orbital", 1e-9),
                                                       ("orbital-robust", "robust", 1e-8),
+                                                      ("orbital-robust-no-estimation", "robust", 1e-8),
                                                       ("apf", "apf", 1e-6), ("dwa", "dwa", 1e-9)])
 def test_the_reference_fed_the_same_draws_agrees_in_float64(mode, planner, tolerance):
     gap, agree = _reference_agreement(mode, planner, count=4, num_steps=250 if planner != "dwa" else 120)

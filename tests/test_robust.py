@@ -30,24 +30,26 @@ PARAMS = oj.Params().replace(**modes.MODES["orbital-robust"])
 
 
 def _plain_track(measurements, params):
-    """The constant-velocity Kalman filter of one obstacle axis in plain Python (DWNA model, the gate of
-    `MANOEUVRE_GATE`): (position, velocity, p_pp, p_pv, p_vv) after each measurement (None: not seen)."""
+    """The constant-velocity Kalman filter of one obstacle in plain Python (DWNA model, one covariance for
+    both axes, the velocity restarted when an axis's innovation passes `MANOEUVRE_GATE` σ): (x, y, ux, uy,
+    p_pp, p_pv, p_vv) after each measurement (x, y), None: not seen."""
     dt, a2, r = params.dt, params.assumed_obstacle_accel ** 2, params.assumed_obstacle_noise ** 2
     prior, state, out = params.assumed_obstacle_speed ** 2, None, []
     for z in measurements:
         if state is None:
-            state = (z, 0.0, r, 0.0, prior) if z is not None else None
+            state = (z[0], z[1], 0.0, 0.0, r, 0.0, prior) if z is not None else None
         else:
-            x, u, pp, pv, vv = state
-            x, pp = x + u * dt, pp + dt * (2 * pv + dt * vv) + a2 * dt ** 4 / 4
+            x, y, ux, uy, pp, pv, vv = state
+            x, y, pp = x + ux * dt, y + uy * dt, pp + dt * (2 * pv + dt * vv) + a2 * dt ** 4 / 4
             pv, vv = pv + dt * vv + a2 * dt ** 3 / 2, vv + a2 * dt * dt
             if z is not None:
-                y, s = z - x, pp + r
-                if y * y > MANOEUVRE_GATE ** 2 * s:
+                ex, ey, s = z[0] - x, z[1] - y, pp + r
+                if max(ex * ex, ey * ey) > MANOEUVRE_GATE ** 2 * s:
                     pv, vv = 0.0, prior
                 kp, kv = pp / s, pv / s
-                x, u, pp, pv, vv = x + kp * y, u + kv * y, (1 - kp) * pp, (1 - kp) * pv, vv - kv * pv
-            state = (x, u, pp, pv, vv)
+                x, y, ux, uy = x + kp * ex, y + kp * ey, ux + kv * ex, uy + kv * ey
+                pp, pv, vv = (1 - kp) * pp, (1 - kp) * pv, vv - kv * pv
+            state = (x, y, ux, uy, pp, pv, vv)
         out.append(state)
     return out
 
@@ -66,31 +68,35 @@ def _run_tracks(zs, seen, params):
 def test_the_obstacle_filter_is_the_plain_kalman_filter_and_keeps_exact_perception_exact():
     rng = np.random.default_rng(1)
     truth = np.array([[3.0, -1.0], [5.0, 2.0]]) + np.array([[0.0, 0.0], [0.1, -0.05]])[None] * 0.1 * np.arange(300)[:, None, None]
+    truth[100:, 0, 0] += 0.3 * 0.1 * np.arange(200)  # the first obstacle sets off at 0.3 m/s: a manoeuvre
     zs = truth + 0.05 * rng.standard_normal(truth.shape)
     seen = np.ones((300, 2), bool)
     seen[:20, 1] = False  # the second obstacle comes into range at period 20, then leaves it for 50 periods
     seen[150:200, 1] = False
     with jax.enable_x64(True):
         tracks = jax.tree.map(np.asarray, _run_tracks(jnp.asarray(zs), jnp.asarray(seen), PARAMS))
-        exact = jax.tree.map(np.asarray, _run_tracks(jnp.asarray(truth[:, :1]), jnp.ones((300, 1), bool),
+        still = np.broadcast_to(truth[:1, :1], (300, 1, 2))
+        exact = jax.tree.map(np.asarray, _run_tracks(jnp.asarray(still), jnp.ones((300, 1), bool),
                                                      PARAMS.replace(assumed_obstacle_accel=0.0)))
     for slot in (0, 1):
-        for axis in (0, 1):
-            plain = _plain_track([zs[t, slot, axis] if seen[t, slot] else None for t in range(300)], PARAMS)
-            for t in range(300):
-                if plain[t] is None:
-                    assert not tracks.seen[t, slot]
-                    continue
-                got = (tracks.centre[t, slot, axis], tracks.velocity[t, slot, axis], tracks.p_pp[t, slot],
-                       tracks.p_pv[t, slot], tracks.p_vv[t, slot])
-                np.testing.assert_allclose(got, plain[t], rtol=1e-12, atol=1e-15)
+        plain = _plain_track([zs[t, slot] if seen[t, slot] else None for t in range(300)], PARAMS)
+        for t in range(300):
+            if plain[t] is None:
+                assert not tracks.seen[t, slot]
+                continue
+            got = (*tracks.centre[t, slot], *tracks.velocity[t, slot], tracks.p_pp[t, slot], tracks.p_pv[t, slot],
+                   tracks.p_vv[t, slot])
+            np.testing.assert_allclose(got, plain[t], rtol=1e-12, atol=1e-15)
+    # the manoeuvre restarted the first track's velocity, which then learnt the new one
+    assert tracks.p_vv[101:110, 0].max() > 100 * tracks.p_vv[99, 0]
+    assert abs(tracks.velocity[-1, 0, 0] - 0.3) < 3 * np.sqrt(tracks.p_vv[-1, 0])
     # the moving obstacle's velocity is learnt, within 3 σ
     error = tracks.velocity[-1, 1] - np.array([0.1, -0.05])
     assert np.all(np.abs(error) < 3 * np.sqrt(tracks.p_vv[-1, 1]))
     # out of range, the uncertainty grows; back in range, it falls again
     assert tracks.p_pp[199, 1] > 5 * tracks.p_pp[149, 1] and tracks.p_pp[-1, 1] < tracks.p_pp[199, 1]
     # exact measurements of a standing obstacle stay exact, its velocity exactly 0
-    assert np.array_equal(exact.centre[:, 0], truth[:, 0]) and not np.any(exact.velocity)
+    assert np.array_equal(exact.centre[:, 0], still[:, 0]) and not np.any(exact.velocity)
 
 
 def test_the_pose_filter_fuses_the_command_and_beats_the_raw_reading():
@@ -151,11 +157,12 @@ def test_inside_a_grown_disc_the_safe_speed_never_steps_toward_its_centre(headin
     stands and turns out of the disc; heading away it goes on."""
     world = make_world((0.0, 0.0), (10.0, 0.0), [[1.2, 0.0, 0.5]])
     h = jnp.array([np.cos(heading), np.sin(heading)])
-    v, w = plus.safe_speed(jnp.float32(0.5), jnp.float32(0.0), jnp.zeros(2), h, jnp.float32(1.0), world, PARAMS,
+    params = PARAMS.replace(w_max=100.0)  # the turn unclipped
+    v, w = plus.safe_speed(jnp.float32(0.5), jnp.float32(0.0), jnp.zeros(2), h, jnp.float32(1.0), world, params,
                            inside_blocks=True)
     assert (float(v) == 0.0) == blocked
     if blocked:  # circling clockwise, it turns left (the disc on its right), to halfway between tangent and out
-        assert float(w) == pytest.approx(PARAMS.w_max)
+        assert float(w) == pytest.approx(0.75 * np.pi / params.dt, rel=1e-5)
     free, _ = plus.safe_speed(jnp.float32(0.5), jnp.float32(0.0), jnp.zeros(2), h, jnp.float32(1.0), world, PARAMS)
     assert float(free) == 0.5  # orbital-plus's bound ignores a disc it is inside
 

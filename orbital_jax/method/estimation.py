@@ -43,7 +43,7 @@ from orbital_jax.method import control
 class Track:
     """Every obstacle slot's estimate: centre (N, 2) and velocity (N, 2) [m, m/s], their covariance per
     axis (p_pp [m²], p_pv [m²/s], p_vv [m²/s²], each (N,)), radius [m] and its variance [m²] (N,), and
-    whether the slot was ever perceived (N,)."""
+    whether the slot is remembered (N,): perceived once and not forgotten since (`planners.robust`)."""
 
     centre: jax.Array
     velocity: jax.Array
@@ -98,7 +98,8 @@ def track(previous: Track, centre, radius, valid, params: Params) -> Track:
     k_p, k_v = safe_divide(p_pp, s, 1.0), safe_divide(p_pv, s)
     k_r = safe_divide(previous.p_r, previous.p_r + r_radius, 1.0)
     updated = Track(centre=mean + k_p[:, None] * innovation, velocity=previous.velocity + k_v[:, None] * innovation,
-                    p_pp=(1.0 - k_p) * p_pp, p_pv=(1.0 - k_p) * p_pv, p_vv=p_vv - k_v * p_pv,
+                    # p_vv − k_v p_pv ≥ 0 in exact arithmetic; rounding may cross 0 when the noise is assumed 0
+                    p_pp=(1.0 - k_p) * p_pp, p_pv=(1.0 - k_p) * p_pv, p_vv=jnp.maximum(p_vv - k_v * p_pv, 0.0),
                     radius=previous.radius + k_r * (radius - previous.radius), p_r=(1.0 - k_r) * previous.p_r,
                     seen=previous.seen | valid)
     predicted = dataclasses.replace(previous, centre=mean, p_pp=p_pp, p_pv=p_pv, p_vv=p_vv)

@@ -38,8 +38,8 @@ def config_summaries(configs: Sequence[Config], results: dict, groups: Sequence[
 def default_pairs(modes: dict, pairs) -> list[tuple[str, int, int]]:
     """(label, index of A, index of B) of the paired comparisons at one point (`modes`: mode -> config
     index): the `pairs` (A, B) given, labelled "A:B", or by default each orbital<suffix> mode against
-    reactive<suffix>, labelled by the suffix, and each other planner's mode against orbital, labelled
-    "mode:orbital"."""
+    reactive<suffix>, labelled by the suffix, and each other planner's mode (not a limit-cycle one: the
+    robust modes pair as orbital-robust against reactive-robust) against orbital, labelled "mode:orbital"."""
     if pairs:
         return [(f"{a}:{b}", modes[a], modes[b]) for a, b in pairs]
     found = []
@@ -48,7 +48,8 @@ def default_pairs(modes: dict, pairs) -> list[tuple[str, int, int]]:
         if mode.startswith("orbital") and "reactive" + variant in modes:
             found.append((variant.strip("-"), o, modes["reactive" + variant]))
     if "orbital" in modes:
-        found += [(f"{mode}:orbital", i, modes["orbital"]) for mode, i in modes.items() if mode in PLANNER_OF]
+        found += [(f"{mode}:orbital", i, modes["orbital"]) for mode, i in modes.items()
+                  if mode in PLANNER_OF and PLANNER_OF[mode] != "robust"]
     return found
 
 

@@ -63,7 +63,7 @@ def track(previous: Track | None, measured, params: Params) -> Track | None:
     r_total = t.p_r + params.assumed_radius_noise ** 2
     k_r = t.p_r / r_total if r_total != 0 else 1.0
     return Track(x + k_p * (cx - x), y + k_p * (cy - y), t.ux + k_v * (cx - x), t.uy + k_v * (cy - y),
-                 (1.0 - k_p) * p_pp, (1.0 - k_p) * p_pv, p_vv - k_v * p_pv, t.r + k_r * (ro - t.r), (1.0 - k_r) * t.p_r)
+                 (1.0 - k_p) * p_pp, (1.0 - k_p) * p_pv, max(p_vv - k_v * p_pv, 0.0), t.r + k_r * (ro - t.r), (1.0 - k_r) * t.p_r)
 
 
 def _mul(a, b):
@@ -145,8 +145,8 @@ def robust_decision(state: State, seen: Scene, params: Params) -> tuple[Decision
         if params.prediction and t.ux ** 2 + t.uy ** 2 > -2.0 * math.log1p(-params.confidence) * t.p_vv:
             rx, ry, ux, uy = t.x - x, t.y - y, t.ux - params.v_max * hx, t.uy - params.v_max * hy
             u2 = ux * ux + uy * uy
-            spread = z * math.sqrt(t.p_vv)
-            known = params.margin / spread if spread != 0 else params.prediction_horizon
+            velocity_spread = z * math.sqrt(t.p_vv)
+            known = params.margin / velocity_spread if velocity_spread != 0 else params.prediction_horizon
             tau = min(max(-(rx * ux + ry * uy) / u2 if u2 != 0 else 0.0, 0.0), params.prediction_horizon, known)
         variance = t.p_pp + tau * (2.0 * t.p_pv + tau * t.p_vv) + lam + t.p_r
         grown = z * math.sqrt(variance) if params.uncertainty_margins else 0.0
