@@ -4,7 +4,8 @@ at the border of its world's rectangle (`types.Motion`); the radius does not cha
 The position after t periods is a closed form of t (a triangle wave along each axis), so a run carries no
 state for it, every chunk, slot and device computes the same numbers, and the reference
 (`reference.obstacles_at`) writes the same formula in Python floats. The planners see the obstacles where
-they are now (none of the paper's modes predicts), and collisions are judged against the moving discs.
+they are now (none of the paper's modes predicts; the robust planner estimates and predicts from what it
+perceives), and collisions are judged against the moving discs.
 """
 
 from __future__ import annotations
