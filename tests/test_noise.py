@@ -18,8 +18,8 @@ import numpy as np
 import pytest
 
 import orbital_jax as oj
-from orbital_jax.core.types import Motion, make_world
-from orbital_jax.planners import Decision
+from orbital_jax.core.types import ROBUST_MECHANISMS, Motion, make_world
+from orbital_jax.planners import Decision, robust
 from orbital_jax.reference import engine as reference
 from orbital_jax.sim import motion, noise
 from orbital_jax.sim.simulate import planner_for
@@ -138,6 +138,18 @@ def test_the_reference_fed_the_same_draws_agrees_in_float64(mode, planner, toler
     gap, agree = _reference_agreement(mode, planner, count=4, num_steps=250 if planner != "dwa" else 120)
     assert agree
     assert gap < tolerance
+
+
+def test_with_every_robust_switch_off_the_robust_planner_is_orbital_plus_bit_for_bit():
+    """With every noise, a 4 m range and moving obstacles: the same trajectories, period by period (the
+    programs of the reference checks above, already compiled)."""
+    params = oj.Params(**NOISY).replace(**survey.MODES["orbital-plus"], **{m: False for m in ROBUST_MECHANISMS})
+    with jax.enable_x64(True):  # as `_reference_agreement`, whose programs these are
+        batch = _paper(4, 0.1)
+        got = _batched(250, robust.Robust())(batch, params)[1]
+        want = _batched(250, planner_for(params, "orbital"))(batch, params)[1]
+    for name in ("pose", "v", "w", "obstacle", "direction", "rc"):
+        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
 
 
 def test_moving_centres_reflect_at_the_bounds_and_keep_their_speed():

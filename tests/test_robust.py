@@ -2,8 +2,9 @@
 prediction"): its obstacle filter is the Kalman filter written plainly (float64, the same measurements),
 keeps exact perceptions exact and tracks a moving obstacle; its pose filter beats the raw reading; its
 margins grow with the uncertainty and vanish when switched off; a track out of sight is kept, then
-forgotten; the safe speed never steps toward the centre of a disc the robot is inside; and with every
-robust switch off the planner is orbital-plus, bit for bit, on a noisy run."""
+forgotten; the safe speed never steps toward the centre of a disc the robot is inside; only obstacles
+known to move are predicted. (With every robust switch off it is orbital-plus bit for bit, and it agrees
+with its plain reference: tests/test_noise.py, whose compiled programs those checks share.)"""
 
 from __future__ import annotations
 
@@ -17,14 +18,11 @@ import pytest
 
 import orbital_jax as oj
 from orbital_jax.core.safe import MANOEUVRE_GATE
-from orbital_jax.core.types import ROBUST_MECHANISMS, make_world
+from orbital_jax.core.types import make_world
 from orbital_jax.method import estimation
 from orbital_jax.method import plus_mechanisms as plus
 from orbital_jax.planners import robust
-from orbital_jax.planners.orbital import Orbital
-from orbital_jax.sim import noise
 from orbital_jax.survey import modes
-from orbital_jax.worlds import families
 
 PARAMS = oj.Params().replace(**modes.MODES["orbital-robust"])
 
@@ -165,17 +163,6 @@ def test_inside_a_grown_disc_the_safe_speed_never_steps_toward_its_centre(headin
         assert float(w) == pytest.approx(0.75 * np.pi / params.dt, rel=1e-5)
     free, _ = plus.safe_speed(jnp.float32(0.5), jnp.float32(0.0), jnp.zeros(2), h, jnp.float32(1.0), world, PARAMS)
     assert float(free) == 0.5  # orbital-plus's bound ignores a disc it is inside
-
-
-def test_with_every_robust_switch_off_the_robust_planner_is_orbital_plus_bit_for_bit():
-    """On a noisy run (centre, radius and pose noise, a 5 m range): the same trajectory, period by period."""
-    params = PARAMS.replace(**{name: False for name in ROBUST_MECHANISMS}, obstacle_noise=0.05, radius_noise=0.02,
-                            pose_noise=0.03, heading_noise=0.02, sensing_range=5.0)
-    world = jax.tree.map(lambda a: a[0], families.generate(4, np.arange(1), "paper"))
-    got = oj.rollout(world, params, 300, record=True, planner=robust.Robust(), noise=noise.resolve(params))[1]
-    want = oj.rollout(world, params, 300, record=True, planner=Orbital(True), noise=noise.resolve(params))[1]
-    for name in ("pose", "v", "w", "obstacle", "direction", "rc"):
-        np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
 
 
 def test_only_an_obstacle_known_to_move_is_predicted():

@@ -136,7 +136,10 @@ class Robust:
     def init(self, world: World, params: Params) -> Memory:
         dtype = jnp.result_type(world.obstacles)
         zero = jnp.zeros(jnp.shape(world.heading), dtype)
-        return Memory(orbital=Orbital(True).init(world, params), track=estimation.no_track(world.valid, dtype),
+        # The orbital memory of an extended planner, its geometry a placeholder: `act` derives the groups and
+        # margins from the planning world before its first use.
+        orbital = dataclasses.replace(Orbital(False).init(world, params), geometry=plus.no_geometry(world, params))
+        return Memory(orbital=orbital, track=estimation.no_track(world.valid, dtype),
                       pose=estimation.measured_pose(world.start.astype(dtype), zero, params),
                       command=jnp.stack([zero, zero]))
 
