@@ -150,13 +150,14 @@ class Robust:
     def act(self, memory: Memory, sense: Sense, state: State, world: World, params: Params):
         """Estimate (`estimation`), act as orbital-plus on the planning world, then bound the speed on the
         safety world (module docstring)."""
+        def estimated(filtered, perceived):  # the filter's estimate, or this period's perception alone
+            return jax.tree.map(lambda a, b: jnp.where(params.estimation, a, b), filtered, perceived)
+
         centre, radius = world.obstacles[:, :2], world.obstacles[:, 2]
-        raw = estimation.measured(centre, radius, world.valid, params)
-        track = jax.tree.map(lambda a, b: jnp.where(params.estimation, a, b),
-                             estimation.track(memory.track, centre, radius, world.valid, params), raw)
-        filtered = estimation.pose(memory.pose, memory.command, sense.p, sense.theta, state.t == 0, params)
-        pose = jax.tree.map(lambda a, b: jnp.where(params.estimation, a, b), filtered,
-                            estimation.measured_pose(sense.p, sense.theta, params))
+        track = estimated(estimation.track(memory.track, centre, radius, world.valid, params),
+                          estimation.measured(centre, radius, world.valid, params))
+        pose = estimated(estimation.pose(memory.pose, memory.command, sense.p, sense.theta, state.t == 0, params),
+                         estimation.measured_pose(sense.p, sense.theta, params))
         p, theta = pose.mean[:2], pose.mean[2]
         heading = jnp.where(params.estimation, control.heading_vector(theta), sense.heading)
         pose_variance = estimation.position_variance(pose)

@@ -98,7 +98,7 @@ def outcome(state: State, world: World, params: Params) -> Outcome:
     return Outcome(
         reached=m.reached,
         collided=m.collided,
-        collision_at_fault=m.collided & m.collision_at_fault,
+        collision_at_fault=m.collision_at_fault,  # set at the first collision only
         timed_out=~m.reached & ~m.collided,
         success=m.reached & ~m.collided,
         time_to_target=jnp.where(m.reached, m.reach_step * dt, jnp.nan),
